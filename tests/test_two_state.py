@@ -267,3 +267,80 @@ def test_window_control_range_does_not_change_the_optimum(bus, braunschweig):
     b = shift2.solve_idp(replace(p, control_range_fn=None), 0.005, 3, 0.5)
     assert a.final.cost == pytest.approx(b.final.cost, rel=1e-12)
     assert a.transitions < b.transitions
+
+
+def test_yfix_kernel_equals_generic_kernel_on_thermal(bus, braunschweig):
+    """The kernel for models whose next y does not depend on x (``_stage_yfix``: next y once per
+    layer and control pair, node ranges clipped to the layers' boundary lines, controls
+    restricted to the model's admissible range per sub-block) leaves out only transitions with
+    an infinite value: the same cost-to-go, bounds and y limits bit for bit, fewer transitions."""
+    demand = slice_demand(braunschweig[1], 300, 420)
+    p = _thermal(bus, demand, 2.0, 34700.0)
+    grids = StageGrids.full(0.0, 1.0, 0.004, 120)
+    fast = shift2.backward_pass(p, grids)
+    slow = shift2.backward_pass(replace(p, y_next_independent_of_x=False), grids)
+    for a, b in zip(fast[:5], slow[:5]):
+        assert np.array_equal(a, b)
+    assert np.isfinite(fast[0][0]).sum() > 100
+    assert fast[5] < 0.85 * slow[5]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_yfix_kernel_equals_generic_kernel_on_toy(threads):
+    """The same on the toy model with a layer-dependent admissible range (u <= 2.2 - 0.5 y),
+    with the parallel kernel and with one thread."""
+    rng = np.random.default_rng(11)
+    N = 8
+    p = toy_problem(N, np.linspace(-3, 3, 25), [0.0, 0.5, 1.0], rng.uniform(-2, 3, N), LayerGrid(0.0, 0.5, 5),
+                    False, x_final=None, y0=1.0, rate=1 / 300, g=0.01, h=0.3, umax0=2.2, umax1=0.5)
+    grids = StageGrids.full(0.0, 1.0, 1 / 600, N)
+    old = numba.get_num_threads()
+    numba.set_num_threads(min(threads, old))
+    try:
+        fast = shift2.backward_pass(replace(p, y_next_independent_of_x=True), grids)
+        slow = shift2.backward_pass(p, grids)
+    finally:
+        numba.set_num_threads(old)
+    for a, b in zip(fast[:5], slow[:5]):
+        assert np.array_equal(a, b)
+    assert np.isfinite(fast[0][0]).any() and fast[5] < slow[5]
+    a = shift2.solve(replace(p, y_next_independent_of_x=True), grids)
+    b = shift2.solve(p, grids)
+    assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
+
+
+def test_thermal_current_range_contains_every_admissible_current(bus, braunschweig):
+    """``thermal_current_range`` is a superset of the currents with a finite thermal cost, and
+    tight: its ends lie within one control step of the admissible currents."""
+    from hevdp.models import series_dp as sd
+
+    demand = slice_demand(braunschweig[1], 0, 1740)
+    p = _thermal(bus, demand, 2.0, 34700.0)
+    U = control_grid(-120.0, 480.0, 0.5)
+    rng = np.random.default_rng(2)
+    F = np.empty((sd.N_FEATURES, 1))
+    col = np.empty(sd.N_FEATURES)
+    loose = 0
+    checked = 0
+    for _ in range(400):
+        k = int(rng.integers(p.n_stages))
+        sd.soc_features(float(rng.uniform(0.0, 1.0)), p.params, p.tables, col)
+        F[:, 0] = col
+        y = float(rng.uniform(20.0, 30.0))
+        v = float(rng.choice(p.controls2))
+        w = p.exo[k]
+        lo, hi = sd.thermal_current_range.py_func(k, F, 0, y, v, w, p.params, p.tables)
+        ok = np.array([np.isfinite(sd.thermal_cost.py_func(k, F, 0, y, u, v, w, p.params, p.tables)) for u in U])
+        if ok.any():
+            assert lo <= U[ok].min() and U[ok].max() <= hi
+            checked += 1
+            inside = (U >= lo) & (U <= hi)
+            loose += int(inside.sum() - ok.sum() > 2)
+    assert checked > 100 and loose <= 0.05 * checked
+
+
+def test_two_state_engine_needs_ascending_controls():
+    rng = np.random.default_rng(0)
+    p = toy_problem(4, [1.0, 0.0, -1.0], [0.0], rng.uniform(0, 1, 4), LayerGrid(0.0, 1.0, 2), True, x_final=None)
+    with pytest.raises(ValueError, match="ascending"):
+        shift2.solve(p, StageGrids.full(0.0, 1.0, 0.25, 4))

@@ -65,6 +65,10 @@ class Shift2Problem:
     discrete: the model only returns layer values (no interpolation in y, no boundary lines in y).
     resets: the model's class function marks "reset" transitions (same cost and next y from
             every layer); the kernel then evaluates them once per state, not once per layer.
+    y_next_independent_of_x: the model's next y depends on (y, u, v) but not on x (a
+            temperature heated by I^2 R, a gear); the kernel then computes it once per layer and
+            control pair and skips the pairs that leave the admissible y range. A promise the
+            engine does not check: a model whose next y does depend on x gets wrong results.
     x0, x_bounds, x_final, x_final_tol, terminal_weight, control_range: as ShiftProblem.
     explain: optional callable(stage, x_lo, x_hi) -> str with the physical reason of an
     infeasible stage.
@@ -91,6 +95,7 @@ class Shift2Problem:
     y_final_band: tuple[float, float] | None = None
     discrete: bool = False
     resets: bool = False
+    y_next_independent_of_x: bool = False
     terminal_weight: float | None = None
     control_range: np.ndarray | None = None
     explain: Callable[[int, float, float], str] | None = field(default=None, compare=False)
@@ -200,6 +205,8 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
     dS = np.diff(S, axis=1)
     if not (np.all(dS >= 0) or np.all(dS <= 0)):
         raise ValueError("the two-state engine needs increments S[k, :] monotone in the control index")
+    if not np.all(np.diff(U) > 0):
+        raise ValueError("the two-state engine needs strictly ascending controls u")
     Jext = np.full((N + 1, L.n, grids.n + 1), np.inf)
     BL = np.full((N + 1, L.n), np.inf)
     BH = np.full((N + 1, L.n), -np.inf)
@@ -209,7 +216,7 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
     g0 = np.ascontiguousarray(grids.g0, dtype=np.float64)
     transitions, bad = k.backward(S, U, V, W, P, T, problem.n_features, g0, grids.d, grids.n,
                                   float(L.y0), float(L.dy), L.n, YL, YH, Jext, BL, BH, BISECT_ITERS, JR,
-                                  not problem.discrete, problem.resets)
+                                  not problem.discrete, problem.resets, problem.y_next_independent_of_x)
     return Jext, BL, BH, YL, YH, int(transitions), int(bad)
 
 

@@ -20,6 +20,14 @@
 #                                                it has reset transitions (``resets``): the
 #                                                kernel then evaluates resets once per state
 #                                                instead of once per layer.
+#   MODEL_URANGE(k, F, i, y, v, w, p, t)      -> (u_lo, u_hi): an interval that contains every u
+#                                                with a finite cost at that state and v (a
+#                                                superset; (-inf, inf) says nothing). Used by
+#                                                the kernel for models whose next y does not
+#                                                depend on x, to skip inadmissible controls
+#                                                per sub-block of SUB nodes.
+#   The functions are inlined into the parallel loops: keep them branch-free (selects, no early
+#   returns); an early return in an inlined function stopped a node loop from vectorising.
 #   w = exogenous inputs of stage k (row of W), p = scalar parameters, t = model tables.
 #
 # The cost-to-go of stage k is stored per layer m (y = Y0 + m dy) on the stage's x grid with the
@@ -38,9 +46,11 @@ from __MODEL_MODULE__ import __MODEL_FEATURES__ as MODEL_FEATURES
 from __MODEL_MODULE__ import __MODEL_COST__ as MODEL_COST
 from __MODEL_MODULE__ import __MODEL_NEXT__ as MODEL_NEXT
 from __MODEL_MODULE__ import __MODEL_CLASS__ as MODEL_CLASS
+from __MODEL_MODULE__ import __MODEL_URANGE__ as MODEL_URANGE
 
 INF = np.inf
 BLOCK = 256
+SUB = 32               # nodes per sub-block of the admissible-control ranges (divides BLOCK)
 EPS_INDEX = 1e-9       # tolerance (in x cells) of the next-state range test
 EPS_Y = 1e-9           # tolerance (in y cells) of the secondary range test
 SNAP = 1e-12           # positions within this fraction of a cell from a node are on the node
@@ -130,6 +140,46 @@ def _jrange(k, x, S, ja, jb, xlo, xhi):
     return first, a - 1
 
 
+@njit(cache=True, inline="always")
+def _first_at_least(U, u, ja, jb):
+    """First j in ja..jb with U[j] >= u (U ascending); jb + 1 when none."""
+    a = ja
+    b = jb + 1
+    while a < b:
+        mid = (a + b) // 2
+        if U[mid] < u:
+            a = mid + 1
+        else:
+            b = mid
+    return a
+
+
+@njit(cache=True, inline="always")
+def _last_at_most(U, u, ja, jb):
+    """Last j in ja..jb with U[j] <= u (U ascending); ja - 1 when none."""
+    a = ja
+    b = jb + 1
+    while a < b:
+        mid = (a + b) // 2
+        if U[mid] <= u:
+            a = mid + 1
+        else:
+            b = mid
+    return a - 1
+
+
+@njit(cache=True, inline="always")
+def _admissible_j(k, F, y, v, w, P, T, U, j0, j1):
+    """The part of the control index range j0..j1 inside MODEL_URANGE at the state of column 0
+    of F (U ascending)."""
+    lo, hi = MODEL_URANGE(k, F, np.uint64(0), y, v, w, P, T)
+    lo = lo if lo == lo else -INF
+    hi = hi if hi == hi else INF
+    if not (lo <= hi):
+        return j0, j0 - 1
+    return max(j0, _first_at_least(U, lo, j0, j1)), min(j1, _last_at_most(U, hi, j0, j1))
+
+
 @njit(cache=True)
 def _best_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb):
     """min over (u, v) of cost + J_{k+1} at one state (x, y); returns (cost, j, c)."""
@@ -145,12 +195,14 @@ def _best_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn,
     j0, j1 = _jrange(k, x, S, ja, jb, BLn.min() - EPS_INDEX * d, BHn.max() + EPS_INDEX * d)
     for c in range(V.shape[0]):
         v = V[c]
-        for j in range(j0, j1 + 1):
-            cost = MODEL_COST(k, F, 0, y, U[j], v, w, P, T)
-            if not (cost < INF):
-                continue
+        ja_, jb_ = _admissible_j(k, F, y, v, w, P, T, U, j0, j1)
+        for j in range(ja_, jb_ + 1):
+            # the cheap test first: most controls near a boundary lead outside the next stage's set
             yn = MODEL_NEXT(k, F, 0, y, U[j], v, w, P, T)
-            tot = cost + _value_at(x + S[k, j], yn, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh)
+            jn = _value_at(x + S[k, j], yn, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh)
+            if not (jn < INF):
+                continue
+            tot = MODEL_COST(k, F, 0, y, U[j], v, w, P, T) + jn
             if tot < best:
                 best = tot
                 argj = j
@@ -170,12 +222,12 @@ def _feasible_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, 
     j0, j1 = _jrange(k, x, S, ja, jb, BLn.min() - EPS_INDEX * d, BHn.max() + EPS_INDEX * d)
     for c in range(V.shape[0]):
         v = V[c]
-        for j in range(j0, j1 + 1):
-            cost = MODEL_COST(k, F, 0, y, U[j], v, w, P, T)
-            if not (cost < INF):
-                continue
+        ja_, jb_ = _admissible_j(k, F, y, v, w, P, T, U, j0, j1)
+        for j in range(ja_, jb_ + 1):
             yn = MODEL_NEXT(k, F, 0, y, U[j], v, w, P, T)
-            if _value_at(x + S[k, j], yn, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh) < INF:
+            if not (_value_at(x + S[k, j], yn, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh) < INF):
+                continue
+            if MODEL_COST(k, F, 0, y, U[j], v, w, P, T) < INF:
                 return True
     return False
 
@@ -259,6 +311,112 @@ def _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl,
             for rr in range(i1 - i0):
                 a0 = A[i0 + rr]
                 best[rr] = a0 if a0 < best[rr] else best[rr]
+        for rr in range(i1 - i0):
+            Jk[mrow, i0 + rr] = best[rr]
+        counts[task] = cnt
+    return counts.sum()
+
+
+@njit(cache=True, parallel=True)
+def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb):
+    """``_stage`` for a model whose next y does not depend on x (U ascending):
+    * the next y is computed once per layer and control pair; pairs leaving [yl, yh] are skipped;
+    * the node range is clipped to the boundary lines of the two layers read, so the node loop
+      has no range tests;
+    * per sub-block of SUB nodes, only the controls inside the union of the model's admissible
+      ranges (MODEL_URANGE) are evaluated.
+    Same values as ``_stage`` (test): only transitions with an infinite value are left out. A
+    kernel of its own: with both loops in one parallel body the node loop of this one did not
+    vectorise (4x slower per transition, BENCHMARKS.md)."""
+    nblocks = (n + BLOCK - 1) // BLOCK
+    ntasks = ny * nblocks
+    counts = np.zeros(ntasks, dtype=np.int64)
+    w = W[k]
+    nv = V.shape[0]
+    ylo = yl - EPS_Y * dy
+    yhi = yh + EPS_Y * dy
+    tol = EPS_INDEX * d
+    for task in prange(ntasks):
+        mrow = task // nblocks
+        b = task - mrow * nblocks
+        y = Y0 + mrow * dy
+        i0 = b * BLOCK
+        i1 = min(n, i0 + BLOCK)
+        nsub = (i1 - i0 + SUB - 1) // SUB
+        best = np.full(i1 - i0, INF)
+        JL = np.empty(nsub, dtype=np.int64)
+        JH = np.empty(nsub, dtype=np.int64)
+        cnt = 0
+        for c in range(nv):
+            v = V[c]
+            jmin = jb + 1
+            jmax = ja - 1
+            for sb in range(nsub):
+                ulo = INF
+                uhi = -INF
+                for i in range(i0 + sb * SUB, min(i1, i0 + (sb + 1) * SUB)):
+                    lo_, hi_ = MODEL_URANGE(k, F, np.uint64(i), y, v, w, P, T)
+                    lo_ = lo_ if lo_ == lo_ else -INF      # NaN says nothing
+                    hi_ = hi_ if hi_ == hi_ else INF
+                    if lo_ <= hi_:
+                        ulo = min(ulo, lo_)
+                        uhi = max(uhi, hi_)
+                jl = ja
+                jh = ja - 1
+                if ulo <= uhi:
+                    jl = _first_at_least(U, ulo, ja, jb)
+                    jh = _last_at_most(U, uhi, ja, jb)
+                JL[sb] = jl
+                JH[sb] = jh
+                if jl <= jh:
+                    jmin = min(jmin, jl)
+                    jmax = max(jmax, jh)
+            for j in range(jmin, jmax + 1):
+                s = S[k, j]
+                u = U[j]
+                yn = MODEL_NEXT(k, F, np.uint64(i0), y, u, v, w, P, T)
+                if not ((yn >= ylo) & (yn <= yhi)):
+                    continue
+                pos = (yn - Y0) / dy
+                pos = pos if pos > 0.0 else 0.0
+                pos = pos if pos < ny - 1.0 else ny - 1.0
+                r = np.uint64(pos)
+                fy = pos - r
+                fy = 0.0 if fy < SNAP else fy
+                r2 = r + (np.uint64(0) if fy == 0.0 else np.uint64(1))
+                xl = max(BLn[r], BLn[r2]) - tol
+                xh = min(BHn[r], BHn[r2]) + tol
+                if not (xl <= xh):
+                    continue
+                mf, frac = _split((g0k + s - g0n) / d)
+                ia = max(i0, int(np.ceil((xl - g0k - s) / d)), -mf)
+                ib = min(i1 - 1, int(np.floor((xh - g0k - s) / d)), n - 1 - mf)
+                if ib < ia:
+                    continue
+                up = np.uint64(0) if frac == 0.0 else np.uint64(1)
+                # nodes of the sub-blocks that admit control j (their hull: one loop)
+                first = -1
+                last = -1
+                for q in range((ia - i0) // SUB, (ib - i0) // SUB + 1):
+                    act = (JL[q] <= j) & (j <= JH[q])
+                    first = q if (act and first < 0) else first
+                    last = q if act else last
+                if first < 0:
+                    continue
+                lo = max(ia, i0 + first * SUB)
+                hi = min(ib, i0 + (last + 1) * SUB - 1)
+                cnt += hi - lo + 1
+                for i in range(lo, hi + 1):
+                    cost = MODEL_COST(k, F, np.uint64(i), y, u, v, w, P, T)
+                    q = np.uint64(mf + i)
+                    a = Jn[r, q]
+                    a = a + frac * (Jn[r, q + up] - a)
+                    bb = Jn[r2, q]
+                    bb = bb + frac * (Jn[r2, q + up] - bb)
+                    val = cost + (a + fy * (bb - a))
+                    rr = np.uint64(i - i0)
+                    b0 = best[rr]
+                    best[rr] = val if val < b0 else b0
         for rr in range(i1 - i0):
             Jk[mrow, i0 + rr] = best[rr]
         counts[task] = cnt
@@ -528,9 +686,11 @@ def _y_edges(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, 
 
 
 @njit(cache=True)
-def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, iters, JR, y_edges, resets):
+def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, iters, JR, y_edges, resets,
+             yfix):
     """Backward recursion over all stages. Jext[N], BL[N], BH[N] (terminal) are filled on entry;
-    YL/YH[k]: admissible secondary range of stage k. Returns (transitions, first empty stage or -1)."""
+    YL/YH[k]: admissible secondary range of stage k. yfix: the model's next y does not depend on
+    x (``_stage_yfix``). Returns (transitions, first empty stage or -1)."""
     N = W.shape[0]
     F = np.empty((nf, n))
     Jk = np.empty((ny, n))
@@ -543,8 +703,12 @@ def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, i
         if resets:
             total += _reset_phase(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
                                   BH[k + 1], YL[k + 1], YH[k + 1], JR[k, 0], JR[k, 1], A, JB)
-        total += _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
-                        BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], resets, A, JB)
+        if yfix and not resets:
+            total += _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
+                                 BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1])
+        else:
+            total += _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
+                            BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], resets, A, JB)
         _boundaries(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1],
                     YL[k + 1], YH[k + 1], Jk, Jext[k], BL[k], BH[k], iters, JR[k, 0], JR[k, 1])
         if y_edges and k > 0:

@@ -41,17 +41,20 @@ FUNCTIONS = ModelFunctions(
 THERMAL_FUNCTIONS = ModelFunctions(
     module="hevdp.models.series_dp",
     names=(("__MODEL_FEATURES__", "soc_features"), ("__MODEL_COST__", "thermal_cost"),
-           ("__MODEL_NEXT__", "thermal_next"), ("__MODEL_CLASS__", "layer_dependent")),
+           ("__MODEL_NEXT__", "thermal_next"), ("__MODEL_CLASS__", "layer_dependent"),
+           ("__MODEL_URANGE__", "thermal_current_range")),
 )
 GEAR_FUNCTIONS = ModelFunctions(
     module="hevdp.models.series_dp",
     names=(("__MODEL_FEATURES__", "soc_features"), ("__MODEL_COST__", "gear_cost"),
-           ("__MODEL_NEXT__", "gear_next"), ("__MODEL_CLASS__", "layer_dependent")),
+           ("__MODEL_NEXT__", "gear_next"), ("__MODEL_CLASS__", "layer_dependent"),
+           ("__MODEL_URANGE__", "soc_current_range")),
 )
 STARTSTOP_FUNCTIONS = ModelFunctions(
     module="hevdp.models.series_dp",
     names=(("__MODEL_FEATURES__", "soc_features"), ("__MODEL_COST__", "startstop_cost"),
-           ("__MODEL_NEXT__", "startstop_next"), ("__MODEL_CLASS__", "startstop_class")),
+           ("__MODEL_NEXT__", "startstop_next"), ("__MODEL_CLASS__", "startstop_class"),
+           ("__MODEL_URANGE__", "soc_current_range")),
 )
 
 
@@ -96,6 +99,14 @@ def soc_cost(k, F, i, u, w, p, t):
     return c if ok else np.inf
 
 
+@njit(cache=True, inline="always")
+def soc_current_range(k, F, i, y, v, w, p, t):
+    """Admissible battery currents at a SOC (for the two-state engine): the battery's current
+    and voltage limits at the constant resistance (features 1 and 2), a superset of the
+    currents with a finite ``soc_cost``, ``gear_cost`` or ``startstop_cost``."""
+    return F[1, i], F[2, i]
+
+
 # --- section 6.5: battery temperature y (deg C) and cooling power v (W) -------------------
 
 @njit(cache=True, inline="always")
@@ -121,6 +132,34 @@ def thermal_cost(k, F, i, y, u, v, w, p, t):
     ok = (u <= p[P_IMAX_DIS]) & (-u <= p[P_IMAX_CH]) & (ut >= p[P_UMIN]) & (ut <= p[P_UOCMAX]) \
         & (pb <= w[1] + p_cool_el + p[P_SURPLUS]) & (pg <= p[P_EGU_MAX])
     return c if ok else np.inf
+
+
+@njit(cache=True, inline="always")
+def thermal_current_range(k, F, i, y, v, w, p, t):
+    """Interval of battery currents that can have a finite ``thermal_cost`` at OCV F[0, i],
+    temperature y and cooling power v (a superset, widened by 1e-6 A). The battery power
+    P_b(I) = U_oc I - R I^2 is concave; the conditions are I within its limits, the terminal
+    voltage U_oc - R I within [U_min, U_oc,max], P_b >= P_dc,lo + P_cool,el - P_EGU,max (the
+    EGU's maximum: between the roots) and P_b <= P_dc,hi + P_cool,el (+ surplus) (no surplus
+    battery power: below the lower root, used when the upper root lies beyond the limits).
+    Branch-free: an inlined function with early returns kept the kernel's node loop from
+    vectorising (BENCHMARKS.md)."""
+    r = resistance_at(y, p, t)
+    ocv = F[0, i]
+    pc = v * p[P_INV_COP]
+    lo = max(-p[P_IMAX_CH], (ocv - p[P_UOCMAX]) / r)
+    hi = min(p[P_IMAX_DIS], (ocv - p[P_UMIN]) / r)
+    disc_max = ocv * ocv - 4.0 * r * (w[0] + pc - p[P_EGU_MAX])
+    sq = np.sqrt(max(disc_max, 0.0))
+    lo = max(lo, (ocv - sq) / (2.0 * r))
+    hi = min(hi, (ocv + sq) / (2.0 * r))
+    disc_dem = ocv * ocv - 4.0 * r * (w[1] + pc + p[P_SURPLUS])
+    sq = np.sqrt(max(disc_dem, 0.0))
+    cut = (disc_dem >= 0.0) & ((ocv + sq) / (2.0 * r) > hi)
+    hi = min(hi, (ocv - sq) / (2.0 * r)) if cut else hi
+    m = 1e-6 + 1e-9 * (abs(lo) + abs(hi))
+    empty = disc_max < 0.0        # the EGU cannot cover the demand at any current
+    return (1.0 if empty else lo - m), (-1.0 if empty else hi + m)
 
 
 @njit(cache=True, inline="always")

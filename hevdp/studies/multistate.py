@@ -93,6 +93,7 @@ def build_thermal_problem(
         n_features=sd.N_FEATURES, layers=layers, x0=soc0, y0=temperature0_C, x_bounds=soc_bounds,
         y_bounds=tuple(temperature_bounds_C), x_final=soc_final, x_final_tol=soc_final_tol,
         y_final_band=temperature_final_band_C, control_range=JR, explain=explain, control_range_fn=range_fn,
+        y_next_independent_of_x=True,   # eq. 6.8: the heating depends on I and theta, not on the SOC
     )
 
 
@@ -173,7 +174,7 @@ def build_gear_problem(
         functions=sd.GEAR_FUNCTIONS, controls=U, controls2=np.arange(len(demands), dtype=float), shift=S, exo=W,
         params=P, tables=T, n_features=sd.N_FEATURES, layers=LayerGrid(0.0, 1.0, 1), x0=soc0, y0=0.0,
         x_bounds=soc_bounds, y_bounds=(0.0, 0.0), x_final=soc_final, x_final_tol=soc_final_tol,
-        discrete=True, control_range=JR, explain=explain,
+        discrete=True, control_range=JR, explain=explain, y_next_independent_of_x=True,
     )
 
 
