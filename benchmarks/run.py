@@ -11,6 +11,8 @@ Cases (Braunschweig, reference scenario configs/reference.yaml, SOC 0.85 -> 0.85
            numba cache warm (run twice, second reported)                      target < 2 s
   thermal  one case of configs/thermal.yaml (R(theta), COP 2): SOC x temperature (11 layers),
            current x cooling (3), the scenario's IDP passes                  target <= 60 s
+  thermal_const  the same with the constant resistance (COP 2): the case with the most
+           transitions of the study                                           target <= 60 s
   startstop one case of configs/start_stop.yaml with t_idle,min = 30 s (32 engine layers),
            the scenario's IDP passes                                          target <= 60 s
   numpy    plain NumPy reference (benchmarks/numpy_reference.py) vs the engine, one full-grid
@@ -49,10 +51,10 @@ CYCLE = "braunschweig"
 SOC0 = SOC_F = 0.85
 SOFT_WEIGHT = 1e4  # l per SOC^2: a final-SOC error of 1e-3 costs 0.01 l
 
-CASES = ("idp", "finest", "startup", "numpy", "thermal", "startstop")
+CASES = ("idp", "finest", "startup", "numpy", "thermal", "thermal_const", "startstop")
 SLOW = ("finest",)
 TARGETS = {"idp": "<= 10 s", "finest": "<= 600 s, < 4 GB", "startup": "< 2 s", "numpy": "-",
-           "thermal": "<= 60 s", "startstop": "<= 60 s"}
+           "thermal": "<= 60 s", "thermal_const": "<= 60 s", "startstop": "<= 60 s"}
 
 
 # --------------------------------------------------------------------------- problem building
@@ -310,6 +312,8 @@ def worker_study(args, config: str, overrides: list[str]) -> dict:
 WORKERS = {
     "thermal": lambda a: worker_study(a, "configs/thermal.yaml", [
         "sweep.study.thermal.resistance_model=[temperature]", "sweep.study.thermal.cop=[2]"]),
+    "thermal_const": lambda a: worker_study(a, "configs/thermal.yaml", [
+        "sweep.study.thermal.resistance_model=[constant]", "sweep.study.thermal.cop=[2]"]),
     "startstop": lambda a: worker_study(a, "configs/start_stop.yaml", ["sweep.study.start_stop.t_idle_min_s=[30]"]),
     "idp": worker_idp,
     "finest": lambda a: worker_full(a, 3.125e-5, 0.125),
@@ -401,7 +405,8 @@ def table(results: dict) -> str:
                      fmt_rate(e["transitions_per_s"]), f"{e['peak_rss_MB']:.0f}", "-", "-"))
         rows.append((f"numpy ref, same ({n['final_state']}; all pairs)", f"{n['wall_s']:.2f}", f"{n['evaluated']:.3g}",
                      fmt_rate(n["evaluated_per_s"]), f"{n['peak_rss_MB']:.0f}", "-", "-"))
-    for key, label in (("thermal", "thermal case (R(theta), COP 2)"), ("startstop", "start/stop case, t_idle,min 30 s")):
+    for key, label in (("thermal", "thermal case (R(theta), COP 2)"), ("thermal_const", "thermal case (constant R, COP 2)"),
+                       ("startstop", "start/stop case, t_idle,min 30 s")):
         if key in results:
             r = results[key]
             rows.append((f"{label}, {r['iterations']} IDP passes, {r['n_layers']} layers", f"{r['wall_s']:.1f}",
