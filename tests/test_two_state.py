@@ -344,3 +344,15 @@ def test_two_state_engine_needs_ascending_controls():
     p = toy_problem(4, [1.0, 0.0, -1.0], [0.0], rng.uniform(0, 1, 4), LayerGrid(0.0, 1.0, 2), True, x_final=None)
     with pytest.raises(ValueError, match="ascending"):
         shift2.solve(p, StageGrids.full(0.0, 1.0, 0.25, 4))
+
+
+def test_y_next_independent_of_x_is_checked(bus, braunschweig):
+    """A model whose next y depends on x (start/stop: the engine state follows the EGU power,
+    which depends on the OCV) must not claim the contrary: a clear error, not wrong costs."""
+    demand = slice_demand(braunschweig[1], 0, 60)
+    U = control_grid(-120.0, 480.0, 8.0)
+    p = build_startstop_problem(bus, demand, U, 5.0, 0.85, 0.85, 2e-5, 1.0, 8.0 * bus.battery.ocv_max_V,
+                                engine_final_off=False)
+    bad = replace(p, resets=False, y_next_independent_of_x=True)
+    with pytest.raises(ValueError, match="does not depend on x"):
+        shift2.backward_pass(bad, StageGrids.full(0.0, 1.0, 0.05, 60))

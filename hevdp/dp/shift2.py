@@ -67,8 +67,9 @@ class Shift2Problem:
             every layer); the kernel then evaluates them once per state, not once per layer.
     y_next_independent_of_x: the model's next y depends on (y, u, v) but not on x (a
             temperature heated by I^2 R, a gear); the kernel then computes it once per layer and
-            control pair and skips the pairs that leave the admissible y range. A promise the
-            engine does not check: a model whose next y does depend on x gets wrong results.
+            control pair and skips the pairs that leave the admissible y range. The engine
+            spot-checks the promise (next y at both ends of the x range, a few samples) and
+            raises ValueError when it is broken.
     x0, x_bounds, x_final, x_final_tol, terminal_weight, control_range: as ShiftProblem.
     explain: optional callable(stage, x_lo, x_hi) -> str with the physical reason of an
     infeasible stage.
@@ -193,6 +194,32 @@ def _control_range(problem: Shift2Problem, grids: StageGrids | None = None) -> n
     return np.ascontiguousarray(JR)
 
 
+def _check_y_next_independent_of_x(problem: Shift2Problem, k, S, U, V, W, P, T, samples: int = 16) -> None:
+    """Spot check of ``y_next_independent_of_x``: the model's next y at the two ends of the x
+    range must agree for a few (stage, layer, u, v). The kernel would otherwise compute wrong
+    costs-to-go without any sign."""
+    lo, hi = problem.x_bounds
+    nf = problem.n_features
+    F = np.empty((nf, 2))
+    col = np.empty(nf)
+    for i, x in enumerate((lo, hi)):
+        k.MODEL_FEATURES(float(x), P, T, col)
+        F[:, i] = col
+    rng = np.random.default_rng(0)
+    y = problem.layers.values
+    for _ in range(samples):
+        st = int(rng.integers(problem.n_stages))
+        args = (float(y[rng.integers(y.size)]), float(U[rng.integers(U.size)]), float(V[rng.integers(V.size)]),
+                W[st], P, T)
+        a = k.MODEL_NEXT(st, F, 0, args[0], *args[1:])
+        b = k.MODEL_NEXT(st, F, 1, args[0], *args[1:])
+        if not (a == b or (np.isnan(a) and np.isnan(b))):
+            raise ValueError(
+                f"the problem says its next secondary state does not depend on x "
+                f"(y_next_independent_of_x), but the model gives {a!r} at x = {lo} and {b!r} at x = {hi} "
+                f"(stage {st})")
+
+
 def backward_pass(problem: Shift2Problem, grids: StageGrids):
     """(Jext (N+1, ny, n+1), BL, BH (N+1, ny), YL, YH (N+1), transitions, first empty stage or -1).
     YL/YH: admissible secondary range per stage, narrowed by the boundary lines in y."""
@@ -207,6 +234,8 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
         raise ValueError("the two-state engine needs increments S[k, :] monotone in the control index")
     if not np.all(np.diff(U) > 0):
         raise ValueError("the two-state engine needs strictly ascending controls u")
+    if problem.y_next_independent_of_x:
+        _check_y_next_independent_of_x(problem, k, S, U, V, W, P, T)
     Jext = np.full((N + 1, L.n, grids.n + 1), np.inf)
     BL = np.full((N + 1, L.n), np.inf)
     BH = np.full((N + 1, L.n), -np.inf)
