@@ -356,3 +356,29 @@ def test_y_next_independent_of_x_is_checked(bus, braunschweig):
     bad = replace(p, resets=False, y_next_independent_of_x=True)
     with pytest.raises(ValueError, match="does not depend on x"):
         shift2.backward_pass(bad, StageGrids.full(0.0, 1.0, 0.05, 60))
+
+
+def test_shared_cost_kernel_equals_generic_kernel_on_constant_resistance(bus, braunschweig):
+    """With a constant resistance the stage cost does not depend on the temperature: the kernel
+    that evaluates it once for all layers (``_stage_yshared``) gives the general kernel's
+    cost-to-go, bounds and y limits bit for bit, and the same optimum."""
+    demand = slice_demand(braunschweig[1], 300, 420)
+    p = _thermal(bus, demand, 2.0, 0.0)
+    assert p.cost_independent_of_y and p.y_next_independent_of_x
+    grids = StageGrids.full(0.0, 1.0, 0.004, 120)
+    fast = shift2.backward_pass(p, grids)
+    slow = shift2.backward_pass(replace(p, y_next_independent_of_x=False, cost_independent_of_y=False), grids)
+    for a, b in zip(fast[:5], slow[:5]):
+        assert np.array_equal(a, b)
+    assert np.isfinite(fast[0][0]).sum() > 100
+    assert shift2.solve(p, grids).cost == shift2.solve(replace(p, cost_independent_of_y=False), grids).cost
+
+
+def test_cost_independent_of_y_is_checked(bus, braunschweig):
+    demand = slice_demand(braunschweig[1], 0, 60)
+    p = _thermal(bus, demand, 2.0, 34700.0)       # R(theta): the cost depends on the temperature
+    with pytest.raises(ValueError, match="does not depend on y"):
+        shift2.backward_pass(replace(p, cost_independent_of_y=True), StageGrids.full(0.0, 1.0, 0.05, 60))
+    with pytest.raises(ValueError, match="needs y_next_independent_of_x"):
+        shift2.backward_pass(replace(p, cost_independent_of_y=True, y_next_independent_of_x=False),
+                             StageGrids.full(0.0, 1.0, 0.05, 60))

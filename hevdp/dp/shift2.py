@@ -70,6 +70,9 @@ class Shift2Problem:
             control pair and skips the pairs that leave the admissible y range. The engine
             spot-checks the promise (next y at both ends of the x range, a few samples) and
             raises ValueError when it is broken.
+    cost_independent_of_y: with y_next_independent_of_x, the stage cost does not depend on y
+            either (a constant battery resistance); the kernel then evaluates each (x, u, v)
+            cost once for all layers. Spot-checked like the other promise.
     x0, x_bounds, x_final, x_final_tol, terminal_weight, control_range: as ShiftProblem.
     explain: optional callable(stage, x_lo, x_hi) -> str with the physical reason of an
     infeasible stage.
@@ -97,6 +100,7 @@ class Shift2Problem:
     discrete: bool = False
     resets: bool = False
     y_next_independent_of_x: bool = False
+    cost_independent_of_y: bool = False
     terminal_weight: float | None = None
     control_range: np.ndarray | None = None
     explain: Callable[[int, float, float], str] | None = field(default=None, compare=False)
@@ -211,6 +215,13 @@ def _check_y_next_independent_of_x(problem: Shift2Problem, k, S, U, V, W, P, T, 
         st = int(rng.integers(problem.n_stages))
         args = (float(y[rng.integers(y.size)]), float(U[rng.integers(U.size)]), float(V[rng.integers(V.size)]),
                 W[st], P, T)
+        if problem.cost_independent_of_y:
+            c0 = k.MODEL_COST(st, F, 0, float(y[0]), *args[1:])
+            c1 = k.MODEL_COST(st, F, 0, float(y[-1]), *args[1:])
+            if not (c0 == c1 or (np.isnan(c0) and np.isnan(c1))):
+                raise ValueError(
+                    f"the problem says its stage cost does not depend on y (cost_independent_of_y), but the "
+                    f"model gives {c0!r} at y = {y[0]} and {c1!r} at y = {y[-1]} (stage {st})")
         a = k.MODEL_NEXT(st, F, 0, args[0], *args[1:])
         b = k.MODEL_NEXT(st, F, 1, args[0], *args[1:])
         if not (a == b or (np.isnan(a) and np.isnan(b))):
@@ -234,6 +245,8 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
         raise ValueError("the two-state engine needs increments S[k, :] monotone in the control index")
     if not np.all(np.diff(U) > 0):
         raise ValueError("the two-state engine needs strictly ascending controls u")
+    if problem.cost_independent_of_y and not problem.y_next_independent_of_x:
+        raise ValueError("cost_independent_of_y needs y_next_independent_of_x")
     if problem.y_next_independent_of_x:
         _check_y_next_independent_of_x(problem, k, S, U, V, W, P, T)
     Jext = np.full((N + 1, L.n, grids.n + 1), np.inf)
@@ -245,7 +258,8 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
     g0 = np.ascontiguousarray(grids.g0, dtype=np.float64)
     transitions, bad = k.backward(S, U, V, W, P, T, problem.n_features, g0, grids.d, grids.n,
                                   float(L.y0), float(L.dy), L.n, YL, YH, Jext, BL, BH, BISECT_ITERS, JR,
-                                  not problem.discrete, problem.resets, problem.y_next_independent_of_x)
+                                  not problem.discrete, problem.resets, problem.y_next_independent_of_x,
+                                  problem.cost_independent_of_y)
     return Jext, BL, BH, YL, YH, int(transitions), int(bad)
 
 

@@ -424,6 +424,121 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
 
 
 @njit(cache=True, parallel=True)
+def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb, Jv):
+    """``_stage_yfix`` for a model whose stage cost does not depend on y either (the thermal
+    model with a constant resistance): the cost of each (node, u, v) is evaluated once and
+    reused for every layer, so a transition costs little more than its cost-to-go read.
+    Parallel over (block of nodes, v); Jv[c] holds the minimum over u for v index c, and the
+    minimum over v is taken at the end. Same values as ``_stage`` (test)."""
+    nblocks = (n + BLOCK - 1) // BLOCK
+    nv = V.shape[0]
+    ntasks = nblocks * nv
+    counts = np.zeros(ntasks, dtype=np.int64)
+    w = W[k]
+    ylo = yl - EPS_Y * dy
+    yhi = yh + EPS_Y * dy
+    tol = EPS_INDEX * d
+    for task in prange(ntasks):
+        b = task // nv
+        c = task - b * nv
+        v = V[c]
+        i0 = b * BLOCK
+        i1 = min(n, i0 + BLOCK)
+        nsub = (i1 - i0 + SUB - 1) // SUB
+        best = np.full((ny, i1 - i0), INF)
+        cost = np.empty(i1 - i0)
+        JL = np.empty(nsub, dtype=np.int64)
+        JH = np.empty(nsub, dtype=np.int64)
+        cnt = 0
+        jmin = jb + 1
+        jmax = ja - 1
+        for sb in range(nsub):
+            ulo = INF
+            uhi = -INF
+            for i in range(i0 + sb * SUB, min(i1, i0 + (sb + 1) * SUB)):
+                lo_, hi_ = MODEL_URANGE(k, F, np.uint64(i), Y0, v, w, P, T)
+                lo_ = lo_ if lo_ == lo_ else -INF
+                hi_ = hi_ if hi_ == hi_ else INF
+                if lo_ <= hi_:
+                    ulo = min(ulo, lo_)
+                    uhi = max(uhi, hi_)
+            jl = ja
+            jh = ja - 1
+            if ulo <= uhi:
+                jl = _first_at_least(U, ulo, ja, jb)
+                jh = _last_at_most(U, uhi, ja, jb)
+            JL[sb] = jl
+            JH[sb] = jh
+            if jl <= jh:
+                jmin = min(jmin, jl)
+                jmax = max(jmax, jh)
+        for j in range(jmin, jmax + 1):
+            s = S[k, j]
+            u = U[j]
+            mf, frac = _split((g0k + s - g0n) / d)
+            ia = max(i0, -mf)
+            ib = min(i1 - 1, n - 1 - mf)
+            if ib < ia:
+                continue
+            first = -1
+            last = -1
+            for q in range((ia - i0) // SUB, (ib - i0) // SUB + 1):
+                act = (JL[q] <= j) & (j <= JH[q])
+                first = q if (act and first < 0) else first
+                last = q if act else last
+            if first < 0:
+                continue
+            ca = max(ia, i0 + first * SUB)
+            cb = min(ib, i0 + (last + 1) * SUB - 1)
+            for i in range(ca, cb + 1):
+                cost[np.uint64(i - i0)] = MODEL_COST(k, F, np.uint64(i), Y0, u, v, w, P, T)
+            up = np.uint64(0) if frac == 0.0 else np.uint64(1)
+            for mrow in range(ny):
+                y = Y0 + mrow * dy
+                yn = MODEL_NEXT(k, F, np.uint64(i0), y, u, v, w, P, T)
+                if not ((yn >= ylo) & (yn <= yhi)):
+                    continue
+                pos = (yn - Y0) / dy
+                pos = pos if pos > 0.0 else 0.0
+                pos = pos if pos < ny - 1.0 else ny - 1.0
+                r = np.uint64(pos)
+                fy = pos - r
+                fy = 0.0 if fy < SNAP else fy
+                r2 = r + (np.uint64(0) if fy == 0.0 else np.uint64(1))
+                xl = max(BLn[r], BLn[r2]) - tol
+                xh = min(BHn[r], BHn[r2]) + tol
+                if not (xl <= xh):
+                    continue
+                lo = max(ca, int(np.ceil((xl - g0k - s) / d)))
+                hi = min(cb, int(np.floor((xh - g0k - s) / d)))
+                if hi < lo:
+                    continue
+                cnt += hi - lo + 1
+                for i in range(lo, hi + 1):
+                    q = np.uint64(mf + i)
+                    a = Jn[r, q]
+                    a = a + frac * (Jn[r, q + up] - a)
+                    bb = Jn[r2, q]
+                    bb = bb + frac * (Jn[r2, q + up] - bb)
+                    rr = np.uint64(i - i0)
+                    val = cost[rr] + (a + fy * (bb - a))
+                    b0 = best[mrow, rr]
+                    best[mrow, rr] = val if val < b0 else b0
+        for mrow in range(ny):
+            for rr in range(i1 - i0):
+                Jv[c, mrow, i0 + rr] = best[mrow, rr]
+        counts[task] = cnt
+    for mrow in range(ny):
+        for i in range(n):
+            m = INF
+            for c in range(nv):
+                x = Jv[c, mrow, i]
+                m = x if x < m else m
+            Jk[mrow, i] = m
+    return counts.sum()
+
+
+@njit(cache=True, parallel=True)
 def _reset_phase(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, ja, jb, A, JB):
     """Reset transitions (MODEL_CLASS == 1) once per state: A[i] = their best cost + J_{k+1};
     JB[b, c] = first/last u index of a layer-dependent transition (class 2) in block b for v
@@ -687,15 +802,16 @@ def _y_edges(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, 
 
 @njit(cache=True)
 def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, iters, JR, y_edges, resets,
-             yfix):
+             yfix, yshared):
     """Backward recursion over all stages. Jext[N], BL[N], BH[N] (terminal) are filled on entry;
     YL/YH[k]: admissible secondary range of stage k. yfix: the model's next y does not depend on
-    x (``_stage_yfix``). Returns (transitions, first empty stage or -1)."""
+    x (``_stage_yfix``); yshared: nor does its stage cost depend on y (``_stage_yshared``). Returns (transitions, first empty stage or -1)."""
     N = W.shape[0]
     F = np.empty((nf, n))
     Jk = np.empty((ny, n))
     A = np.full(n, INF)
     JB = np.zeros(((n + BLOCK - 1) // BLOCK, V.shape[0], 2), dtype=np.int64)
+    Jv = np.empty((V.shape[0] if yshared else 0, ny, n))
     total = 0
     for k in range(N - 1, -1, -1):
         g0k = G0[k]
@@ -703,7 +819,10 @@ def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, i
         if resets:
             total += _reset_phase(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
                                   BH[k + 1], YL[k + 1], YH[k + 1], JR[k, 0], JR[k, 1], A, JB)
-        if yfix and not resets:
+        if yshared and yfix and not resets:
+            total += _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
+                                    BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], Jv)
+        elif yfix and not resets:
             total += _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
                                  BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1])
         else:

@@ -94,6 +94,7 @@ def build_thermal_problem(
         y_bounds=tuple(temperature_bounds_C), x_final=soc_final, x_final_tol=soc_final_tol,
         y_final_band=temperature_final_band_C, control_range=JR, explain=explain, control_range_fn=range_fn,
         y_next_independent_of_x=True,   # eq. 6.8: the heating depends on I and theta, not on the SOC
+        cost_independent_of_y=activation_energy_J_per_mol == 0.0,   # constant R: the same cost in every layer
     )
 
 
