@@ -317,6 +317,36 @@ def _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl,
     return counts.sum()
 
 
+@njit(cache=True)
+def _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH):
+    """Per sub-block of SUB nodes of i0..i1-1: JL/JH = the control indices (within ja..jb)
+    inside the union of MODEL_URANGE over its nodes (empty: JL > JH). Returns the overall
+    (first, last) control index (empty: first > last)."""
+    jmin = jb + 1
+    jmax = ja - 1
+    for sb in range(JL.shape[0]):
+        ulo = INF
+        uhi = -INF
+        for i in range(i0 + sb * SUB, min(i1, i0 + (sb + 1) * SUB)):
+            lo_, hi_ = MODEL_URANGE(k, F, np.uint64(i), y, v, w, P, T)
+            lo_ = lo_ if lo_ == lo_ else -INF      # NaN says nothing
+            hi_ = hi_ if hi_ == hi_ else INF
+            if lo_ <= hi_:
+                ulo = min(ulo, lo_)
+                uhi = max(uhi, hi_)
+        jl = ja
+        jh = ja - 1
+        if ulo <= uhi:
+            jl = _first_at_least(U, ulo, ja, jb)
+            jh = _last_at_most(U, uhi, ja, jb)
+        JL[sb] = jl
+        JH[sb] = jh
+        if jl <= jh:
+            jmin = min(jmin, jl)
+            jmax = max(jmax, jh)
+    return jmin, jmax
+
+
 @njit(cache=True, parallel=True)
 def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb):
     """``_stage`` for a model whose next y does not depend on x (U ascending):
@@ -349,28 +379,7 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
         cnt = 0
         for c in range(nv):
             v = V[c]
-            jmin = jb + 1
-            jmax = ja - 1
-            for sb in range(nsub):
-                ulo = INF
-                uhi = -INF
-                for i in range(i0 + sb * SUB, min(i1, i0 + (sb + 1) * SUB)):
-                    lo_, hi_ = MODEL_URANGE(k, F, np.uint64(i), y, v, w, P, T)
-                    lo_ = lo_ if lo_ == lo_ else -INF      # NaN says nothing
-                    hi_ = hi_ if hi_ == hi_ else INF
-                    if lo_ <= hi_:
-                        ulo = min(ulo, lo_)
-                        uhi = max(uhi, hi_)
-                jl = ja
-                jh = ja - 1
-                if ulo <= uhi:
-                    jl = _first_at_least(U, ulo, ja, jb)
-                    jh = _last_at_most(U, uhi, ja, jb)
-                JL[sb] = jl
-                JH[sb] = jh
-                if jl <= jh:
-                    jmin = min(jmin, jl)
-                    jmax = max(jmax, jh)
+            jmin, jmax = _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH)
             for j in range(jmin, jmax + 1):
                 s = S[k, j]
                 u = U[j]
@@ -450,28 +459,7 @@ def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, 
         JL = np.empty(nsub, dtype=np.int64)
         JH = np.empty(nsub, dtype=np.int64)
         cnt = 0
-        jmin = jb + 1
-        jmax = ja - 1
-        for sb in range(nsub):
-            ulo = INF
-            uhi = -INF
-            for i in range(i0 + sb * SUB, min(i1, i0 + (sb + 1) * SUB)):
-                lo_, hi_ = MODEL_URANGE(k, F, np.uint64(i), Y0, v, w, P, T)
-                lo_ = lo_ if lo_ == lo_ else -INF
-                hi_ = hi_ if hi_ == hi_ else INF
-                if lo_ <= hi_:
-                    ulo = min(ulo, lo_)
-                    uhi = max(uhi, hi_)
-            jl = ja
-            jh = ja - 1
-            if ulo <= uhi:
-                jl = _first_at_least(U, ulo, ja, jb)
-                jh = _last_at_most(U, uhi, ja, jb)
-            JL[sb] = jl
-            JH[sb] = jh
-            if jl <= jh:
-                jmin = min(jmin, jl)
-                jmax = max(jmax, jh)
+        jmin, jmax = _subblock_controls(k, F, U, Y0, v, w, P, T, ja, jb, i0, i1, JL, JH)
         for j in range(jmin, jmax + 1):
             s = S[k, j]
             u = U[j]
