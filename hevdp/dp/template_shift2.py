@@ -317,6 +317,24 @@ def _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl,
     return counts.sum()
 
 
+@njit(cache=True, inline="always")
+def _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol):
+    """The two layers r <= r2 around a next y (r2 = r on a layer), its fraction fy between them
+    and the x band [xl, xh] admitted by both layers' boundary lines; xl > xh when yn lies
+    outside [ylo, yhi] or the band is empty. Branch-free (inlined into the parallel loops)."""
+    pos = (yn - Y0) / dy
+    pos = pos if pos > 0.0 else 0.0          # NaN-safe clamp into the layers
+    pos = pos if pos < ny - 1.0 else ny - 1.0
+    r = np.uint64(pos)
+    fy = pos - r
+    fy = 0.0 if fy < SNAP else fy
+    r2 = r + (np.uint64(0) if fy == 0.0 else np.uint64(1))
+    inside = (yn >= ylo) & (yn <= yhi)
+    xl = max(BLn[r], BLn[r2]) - tol
+    xh = min(BHn[r], BHn[r2]) + tol
+    return r, r2, fy, (xl if inside else INF), (xh if inside else -INF)
+
+
 @njit(cache=True)
 def _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH):
     """Per sub-block of SUB nodes of i0..i1-1: JL/JH = the control indices (within ja..jb)
@@ -384,17 +402,7 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
                 s = S[k, j]
                 u = U[j]
                 yn = MODEL_NEXT(k, F, np.uint64(i0), y, u, v, w, P, T)
-                if not ((yn >= ylo) & (yn <= yhi)):
-                    continue
-                pos = (yn - Y0) / dy
-                pos = pos if pos > 0.0 else 0.0
-                pos = pos if pos < ny - 1.0 else ny - 1.0
-                r = np.uint64(pos)
-                fy = pos - r
-                fy = 0.0 if fy < SNAP else fy
-                r2 = r + (np.uint64(0) if fy == 0.0 else np.uint64(1))
-                xl = max(BLn[r], BLn[r2]) - tol
-                xh = min(BHn[r], BHn[r2]) + tol
+                r, r2, fy, xl, xh = _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol)
                 if not (xl <= xh):
                     continue
                 mf, frac = _split((g0k + s - g0n) / d)
@@ -484,17 +492,7 @@ def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, 
             for mrow in range(ny):
                 y = Y0 + mrow * dy
                 yn = MODEL_NEXT(k, F, np.uint64(i0), y, u, v, w, P, T)
-                if not ((yn >= ylo) & (yn <= yhi)):
-                    continue
-                pos = (yn - Y0) / dy
-                pos = pos if pos > 0.0 else 0.0
-                pos = pos if pos < ny - 1.0 else ny - 1.0
-                r = np.uint64(pos)
-                fy = pos - r
-                fy = 0.0 if fy < SNAP else fy
-                r2 = r + (np.uint64(0) if fy == 0.0 else np.uint64(1))
-                xl = max(BLn[r], BLn[r2]) - tol
-                xh = min(BHn[r], BHn[r2]) + tol
+                r, r2, fy, xl, xh = _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol)
                 if not (xl <= xh):
                     continue
                 lo = max(ca, int(np.ceil((xl - g0k - s) / d)))
