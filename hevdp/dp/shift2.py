@@ -198,10 +198,15 @@ def _control_range(problem: Shift2Problem, grids: StageGrids | None = None) -> n
     return np.ascontiguousarray(JR)
 
 
-def _check_y_next_independent_of_x(problem: Shift2Problem, k, S, U, V, W, P, T, samples: int = 16) -> None:
-    """Spot check of ``y_next_independent_of_x``: the model's next y at the two ends of the x
-    range must agree for a few (stage, layer, u, v). The kernel would otherwise compute wrong
-    costs-to-go without any sign."""
+def _same(a: float, b: float) -> bool:
+    return a == b or (np.isnan(a) and np.isnan(b))
+
+
+def _check_promises(problem: Shift2Problem, k, U, V, W, P, T, samples: int = 16) -> None:
+    """Spot check of ``y_next_independent_of_x`` (the model's next y at both ends of the x range)
+    and ``cost_independent_of_y`` (the stage cost at the lowest and highest layer) for a few
+    (stage, layer, u, v). The fast kernels would otherwise compute wrong costs-to-go without
+    any sign. A few model calls from Python per backward pass."""
     lo, hi = problem.x_bounds
     nf = problem.n_features
     F = np.empty((nf, 2))
@@ -210,21 +215,22 @@ def _check_y_next_independent_of_x(problem: Shift2Problem, k, S, U, V, W, P, T, 
         k.MODEL_FEATURES(float(x), P, T, col)
         F[:, i] = col
     rng = np.random.default_rng(0)
-    y = problem.layers.values
+    yv = problem.layers.values
     for _ in range(samples):
         st = int(rng.integers(problem.n_stages))
-        args = (float(y[rng.integers(y.size)]), float(U[rng.integers(U.size)]), float(V[rng.integers(V.size)]),
-                W[st], P, T)
+        y = float(yv[rng.integers(yv.size)])
+        u = float(U[rng.integers(U.size)])
+        v = float(V[rng.integers(V.size)])
         if problem.cost_independent_of_y:
-            c0 = k.MODEL_COST(st, F, 0, float(y[0]), *args[1:])
-            c1 = k.MODEL_COST(st, F, 0, float(y[-1]), *args[1:])
-            if not (c0 == c1 or (np.isnan(c0) and np.isnan(c1))):
+            c0 = k.MODEL_COST(st, F, 0, float(yv[0]), u, v, W[st], P, T)
+            c1 = k.MODEL_COST(st, F, 0, float(yv[-1]), u, v, W[st], P, T)
+            if not _same(c0, c1):
                 raise ValueError(
                     f"the problem says its stage cost does not depend on y (cost_independent_of_y), but the "
-                    f"model gives {c0!r} at y = {y[0]} and {c1!r} at y = {y[-1]} (stage {st})")
-        a = k.MODEL_NEXT(st, F, 0, args[0], *args[1:])
-        b = k.MODEL_NEXT(st, F, 1, args[0], *args[1:])
-        if not (a == b or (np.isnan(a) and np.isnan(b))):
+                    f"model gives {c0!r} at y = {yv[0]} and {c1!r} at y = {yv[-1]} (stage {st})")
+        a = k.MODEL_NEXT(st, F, 0, y, u, v, W[st], P, T)
+        b = k.MODEL_NEXT(st, F, 1, y, u, v, W[st], P, T)
+        if not _same(a, b):
             raise ValueError(
                 f"the problem says its next secondary state does not depend on x "
                 f"(y_next_independent_of_x), but the model gives {a!r} at x = {lo} and {b!r} at x = {hi} "
@@ -248,7 +254,7 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
     if problem.cost_independent_of_y and not problem.y_next_independent_of_x:
         raise ValueError("cost_independent_of_y needs y_next_independent_of_x")
     if problem.y_next_independent_of_x:
-        _check_y_next_independent_of_x(problem, k, S, U, V, W, P, T)
+        _check_promises(problem, k, U, V, W, P, T)
     Jext = np.full((N + 1, L.n, grids.n + 1), np.inf)
     BL = np.full((N + 1, L.n), np.inf)
     BH = np.full((N + 1, L.n), -np.inf)
