@@ -23,6 +23,7 @@ from pathlib import Path
 from types import ModuleType
 
 _TEMPLATE_DIR = Path(__file__).resolve().parent
+ENTRY_POINTS = ("backward", "forward", "reach_forward")   # called from Python: first call locked
 _LOADED: dict[str, ModuleType] = {}
 
 
@@ -78,9 +79,6 @@ def load_kernels(template: str, model: ModelFunctions) -> ModuleType:
             setattr(module, name, _FirstCallLocked(getattr(module, name), lock))
     _LOADED[mod_name] = module
     return module
-
-
-ENTRY_POINTS = ("backward", "forward", "reach_forward")
 
 
 class _FirstCallLocked:

@@ -365,6 +365,22 @@ def _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH):
     return jmin, jmax
 
 
+@njit(cache=True, inline="always")
+def _active_nodes(JL, JH, j, i0, ia, ib):
+    """The nodes lo..hi of ia..ib (block starting at node i0) that the sub-blocks admitting
+    control j cover, as one range (their hull: one node loop); lo > hi when none admits it."""
+    first = -1
+    last = -1
+    for q in range((ia - i0) // SUB, (ib - i0) // SUB + 1):
+        act = (JL[q] <= j) & (j <= JH[q])
+        first = q if (act and first < 0) else first
+        last = q if act else last
+    lo = max(ia, i0 + first * SUB)
+    hi = min(ib, i0 + (last + 1) * SUB - 1)
+    hi = hi if first >= 0 else lo - 1
+    return lo, hi
+
+
 @njit(cache=True, parallel=True)
 def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb):
     """``_stage`` for a model whose next y does not depend on x (U ascending):
@@ -411,17 +427,9 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
                 if ib < ia:
                     continue
                 up = np.uint64(0) if frac == 0.0 else np.uint64(1)
-                # nodes of the sub-blocks that admit control j (their hull: one loop)
-                first = -1
-                last = -1
-                for q in range((ia - i0) // SUB, (ib - i0) // SUB + 1):
-                    act = (JL[q] <= j) & (j <= JH[q])
-                    first = q if (act and first < 0) else first
-                    last = q if act else last
-                if first < 0:
+                lo, hi = _active_nodes(JL, JH, j, i0, ia, ib)
+                if hi < lo:
                     continue
-                lo = max(ia, i0 + first * SUB)
-                hi = min(ib, i0 + (last + 1) * SUB - 1)
                 cnt += hi - lo + 1
                 for i in range(lo, hi + 1):
                     cost = MODEL_COST(k, F, np.uint64(i), y, u, v, w, P, T)
@@ -476,16 +484,9 @@ def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, 
             ib = min(i1 - 1, n - 1 - mf)
             if ib < ia:
                 continue
-            first = -1
-            last = -1
-            for q in range((ia - i0) // SUB, (ib - i0) // SUB + 1):
-                act = (JL[q] <= j) & (j <= JH[q])
-                first = q if (act and first < 0) else first
-                last = q if act else last
-            if first < 0:
+            ca, cb = _active_nodes(JL, JH, j, i0, ia, ib)
+            if cb < ca:
                 continue
-            ca = max(ia, i0 + first * SUB)
-            cb = min(ib, i0 + (last + 1) * SUB - 1)
             for i in range(ca, cb + 1):
                 cost[np.uint64(i - i0)] = MODEL_COST(k, F, np.uint64(i), Y0, u, v, w, P, T)
             up = np.uint64(0) if frac == 0.0 else np.uint64(1)
@@ -791,7 +792,8 @@ def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, i
              yfix, yshared):
     """Backward recursion over all stages. Jext[N], BL[N], BH[N] (terminal) are filled on entry;
     YL/YH[k]: admissible secondary range of stage k. yfix: the model's next y does not depend on
-    x (``_stage_yfix``); yshared: nor does its stage cost depend on y (``_stage_yshared``). Returns (transitions, first empty stage or -1)."""
+    x (``_stage_yfix``); yshared: nor does its stage cost depend on y (``_stage_yshared``).
+    Returns (transitions, first empty stage or -1)."""
     N = W.shape[0]
     F = np.empty((nf, n))
     Jk = np.empty((ny, n))

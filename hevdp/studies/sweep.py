@@ -34,6 +34,7 @@ from ..config.loader import LoadedScenario, apply_overrides, dump_yaml
 from ..config.schema import Scenario
 from ..errors import InfeasibleError
 from ..io.parquet import read_metadata, write_parquet
+from .common import resolve_cycles
 
 
 @dataclass(frozen=True)
@@ -205,7 +206,6 @@ def trajectory_paths(out: Path, cases: list[Case]) -> dict[str, Path]:
 def run_sweep(ls: LoadedScenario, fn: CaseFn, out: Path, only, jobs: int | None, progress, warn):
     """The cases of a study's scenario (its cycles found, x its sweep block), run with
     ``run_cases``: returns (cases, summary, failures)."""
-    from .common import resolve_cycles
     cases = expand(ls, only, resolve_cycles(ls.scenario, only, warn))
     summary, failures = run_cases(ls, cases, fn, out, jobs, progress, warn)
     return cases, summary, failures
