@@ -254,6 +254,23 @@ def _next_value(yn, xn, frac, up, q, Y0, dy, ny, ylo, yhi, tol, Jn, BLn, BHn):
     return val if ok else INF
 
 
+@njit(cache=True, inline="always")
+def _tolerances(yl, yh, dy, d):
+    """The stage kernels' admitted y range [yl, yh] widened by EPS_Y cells and the x tolerance
+    of the boundary-line tests (EPS_INDEX cells)."""
+    return yl - EPS_Y * dy, yh + EPS_Y * dy, EPS_INDEX * d
+
+
+@njit(cache=True, inline="always")
+def _layer_block(task, nblocks, Y0, dy, n):
+    """Task -> (layer m, block b, the layer's y, the block's nodes i0..i1-1) for the kernels that
+    run in parallel over (layer, block of BLOCK nodes)."""
+    mrow = task // nblocks
+    b = task - mrow * nblocks
+    i0 = b * BLOCK
+    return mrow, b, Y0 + mrow * dy, i0, min(n, i0 + BLOCK)
+
+
 @njit(cache=True, parallel=True)
 def _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb, resets, A, JB):
     """One backward stage over all layers, nodes and controls (u index ja..jb, every v).
@@ -266,15 +283,9 @@ def _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl,
     bl_min = BLn.min()
     bh_max = BHn.max()
     nv = V.shape[0]
-    ylo = yl - EPS_Y * dy
-    yhi = yh + EPS_Y * dy
-    tol = EPS_INDEX * d
+    ylo, yhi, tol = _tolerances(yl, yh, dy, d)
     for task in prange(ntasks):
-        mrow = task // nblocks
-        b = task - mrow * nblocks
-        y = Y0 + mrow * dy
-        i0 = b * BLOCK
-        i1 = min(n, i0 + BLOCK)
+        mrow, b, y, i0, i1 = _layer_block(task, nblocks, Y0, dy, n)
         best = np.full(i1 - i0, INF)
         cnt = 0
         for c in range(nv):
@@ -397,15 +408,9 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
     counts = np.zeros(ntasks, dtype=np.int64)
     w = W[k]
     nv = V.shape[0]
-    ylo = yl - EPS_Y * dy
-    yhi = yh + EPS_Y * dy
-    tol = EPS_INDEX * d
+    ylo, yhi, tol = _tolerances(yl, yh, dy, d)
     for task in prange(ntasks):
-        mrow = task // nblocks
-        b = task - mrow * nblocks
-        y = Y0 + mrow * dy
-        i0 = b * BLOCK
-        i1 = min(n, i0 + BLOCK)
+        mrow, b, y, i0, i1 = _layer_block(task, nblocks, Y0, dy, n)
         nsub = (i1 - i0 + SUB - 1) // SUB
         best = np.full(i1 - i0, INF)
         JL = np.empty(nsub, dtype=np.int64)
@@ -460,9 +465,7 @@ def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, 
     ntasks = nblocks * nv
     counts = np.zeros(ntasks, dtype=np.int64)
     w = W[k]
-    ylo = yl - EPS_Y * dy
-    yhi = yh + EPS_Y * dy
-    tol = EPS_INDEX * d
+    ylo, yhi, tol = _tolerances(yl, yh, dy, d)
     for task in prange(ntasks):
         b = task // nv
         c = task - b * nv
@@ -536,9 +539,7 @@ def _reset_phase(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BH
     bl_min = BLn.min()
     bh_max = BHn.max()
     nv = V.shape[0]
-    ylo = yl - EPS_Y * dy
-    yhi = yh + EPS_Y * dy
-    tol = EPS_INDEX * d
+    ylo, yhi, tol = _tolerances(yl, yh, dy, d)
     for b in prange(nblocks):
         i0 = b * BLOCK
         i1 = min(n, i0 + BLOCK)
