@@ -143,29 +143,13 @@ def _jrange(k, x, S, ja, jb, xlo, xhi):
 @njit(cache=True, inline="always")
 def _first_at_least(U, u, ja, jb):
     """First j in ja..jb with U[j] >= u (U ascending); jb + 1 when none."""
-    a = ja
-    b = jb + 1
-    while a < b:
-        mid = (a + b) // 2
-        if U[mid] < u:
-            a = mid + 1
-        else:
-            b = mid
-    return a
+    return ja + np.searchsorted(U[ja:jb + 1], u, side="left")
 
 
 @njit(cache=True, inline="always")
 def _last_at_most(U, u, ja, jb):
     """Last j in ja..jb with U[j] <= u (U ascending); ja - 1 when none."""
-    a = ja
-    b = jb + 1
-    while a < b:
-        mid = (a + b) // 2
-        if U[mid] <= u:
-            a = mid + 1
-        else:
-            b = mid
-    return a - 1
+    return ja + np.searchsorted(U[ja:jb + 1], u, side="right") - 1
 
 
 @njit(cache=True, inline="always")
