@@ -217,10 +217,10 @@ def _feasible_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, 
 
 
 @njit(cache=True, inline="always")
-def _next_value(yn, xn, frac, up, q, Y0, dy, ny, ylo, yhi, tol, Jn, BLn, BHn):
-    """Cost-to-go of the next stage at (xn, yn) for the inner loops (branch-free): node q and
-    fraction frac in x, the two layers around yn (one when yn is on a layer); +inf when yn is
-    outside [ylo, yhi] or xn outside the boundary lines of a layer it is read from."""
+def _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol):
+    """The two layers r <= r2 around a next y (r2 = r on a layer), its fraction fy between them
+    and the x band [xl, xh] admitted by both layers' boundary lines; xl > xh when yn lies
+    outside [ylo, yhi] or the band is empty. Branch-free (inlined into the parallel loops)."""
     pos = (yn - Y0) / dy
     pos = pos if pos > 0.0 else 0.0          # NaN-safe clamp into the layers
     pos = pos if pos < ny - 1.0 else ny - 1.0
@@ -228,8 +228,19 @@ def _next_value(yn, xn, frac, up, q, Y0, dy, ny, ylo, yhi, tol, Jn, BLn, BHn):
     fy = pos - r
     fy = 0.0 if fy < SNAP else fy
     r2 = r + (np.uint64(0) if fy == 0.0 else np.uint64(1))
-    ok = (yn >= ylo) & (yn <= yhi) & (xn >= BLn[r] - tol) & (xn <= BHn[r] + tol) \
-        & (xn >= BLn[r2] - tol) & (xn <= BHn[r2] + tol)
+    inside = (yn >= ylo) & (yn <= yhi)
+    xl = max(BLn[r], BLn[r2]) - tol
+    xh = min(BHn[r], BHn[r2]) + tol
+    return r, r2, fy, (xl if inside else INF), (xh if inside else -INF)
+
+
+@njit(cache=True, inline="always")
+def _next_value(yn, xn, frac, up, q, Y0, dy, ny, ylo, yhi, tol, Jn, BLn, BHn):
+    """Cost-to-go of the next stage at (xn, yn) for the inner loops (branch-free): node q and
+    fraction frac in x, the two layers around yn (one when yn is on a layer); +inf when yn is
+    outside [ylo, yhi] or xn outside the boundary lines of a layer it is read from."""
+    r, r2, fy, xl, xh = _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol)
+    ok = (xn >= xl) & (xn <= xh)
     a = Jn[r, q]
     a = a + frac * (Jn[r, q + up] - a)
     b = Jn[r2, q]
@@ -310,24 +321,6 @@ def _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl,
             Jk[mrow, i0 + rr] = best[rr]
         counts[task] = cnt
     return counts.sum()
-
-
-@njit(cache=True, inline="always")
-def _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol):
-    """The two layers r <= r2 around a next y (r2 = r on a layer), its fraction fy between them
-    and the x band [xl, xh] admitted by both layers' boundary lines; xl > xh when yn lies
-    outside [ylo, yhi] or the band is empty. Branch-free (inlined into the parallel loops)."""
-    pos = (yn - Y0) / dy
-    pos = pos if pos > 0.0 else 0.0          # NaN-safe clamp into the layers
-    pos = pos if pos < ny - 1.0 else ny - 1.0
-    r = np.uint64(pos)
-    fy = pos - r
-    fy = 0.0 if fy < SNAP else fy
-    r2 = r + (np.uint64(0) if fy == 0.0 else np.uint64(1))
-    inside = (yn >= ylo) & (yn <= yhi)
-    xl = max(BLn[r], BLn[r2]) - tol
-    xh = min(BHn[r], BHn[r2]) + tol
-    return r, r2, fy, (xl if inside else INF), (xh if inside else -INF)
 
 
 @njit(cache=True)
