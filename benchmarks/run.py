@@ -303,6 +303,7 @@ def worker_study(args, config: str, overrides: list[str]) -> dict:
     wall = time.perf_counter() - t
     calib.append(calibrate())
     return {"wall_s": wall, "engine_runtime_s": row["runtime_s"], "transitions": row["transitions"],
+            "bounds": row.get("bounds", 0),
             "transitions_per_s": row["transitions"] / row["runtime_s"], "fuel_l": row["fuel_L"],
             "iterations": row["iterations"], "n_states": row["n_states"], "n_layers": row["n_layers"],
             "steal_s": [steal_s() - st], "calibration_s": calib, "warmup_s": warm, "overrides": sets,

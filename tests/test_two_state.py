@@ -309,6 +309,69 @@ def test_yfix_kernel_equals_generic_kernel_on_toy(threads):
     assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
 
 
+def test_branch_and_bound_gives_the_same_cost_to_go_on_thermal(bus, braunschweig):
+    """The thermal model's stage-cost bound (``thermal_cost_lb``) lets ``_stage_yfix`` skip
+    blocks of currents that cannot beat a probe's value: the same cost-to-go, bounds and y
+    limits bit for bit as without it, on a dense current grid (0.5 A: blocks of 8 currents lie
+    inside one SOC cell), with fewer transitions evaluated."""
+    demand = slice_demand(braunschweig[1], 300, 400)
+    p = build_thermal_problem(bus, demand, control_grid(-120.0, 480.0, 0.5), np.array([0.0, 5e3, 10e3]), 2.0,
+                              34700.0, 0.85, 0.85, 2e-5, (20.0, 30.0), 1.0, 25.0, (24.0, 26.0), 1.0)
+    assert p.cost_lower_bound
+    grids = StageGrids.full(0.0, 1.0, 0.004, 100)
+    fast = shift2.backward_pass(p, grids)
+    slow = shift2.backward_pass(replace(p, cost_lower_bound=False), grids)
+    for a, b in zip(fast[:5], slow[:5]):
+        assert np.array_equal(a, b)
+    assert np.isfinite(fast[0][0]).sum() > 100
+    assert fast[7] > 0 and slow[7] == 0
+    assert fast[5] < 0.5 * slow[5]
+    a, b = shift2.solve(p, grids), shift2.solve(replace(p, cost_lower_bound=False), grids)
+    assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_branch_and_bound_gives_the_same_cost_to_go_on_toy(threads):
+    """The same on random toy problems (cost bound: each term at its own minimiser), with the
+    parallel kernels and with one thread: bit-identical cost-to-go and optimum."""
+    old = numba.get_num_threads()
+    numba.set_num_threads(min(threads, old))
+    try:
+        for seed in range(4):
+            rng = np.random.default_rng(40 + seed)
+            N = 6
+            U = np.linspace(-3, 3, int(rng.integers(40, 90)))
+            p = toy_problem(N, U, [0.0, 0.5, 1.0], rng.uniform(-2, 3, N), LayerGrid(0.0, 0.5, 5), False,
+                            x_final=None, y0=1.0, rate=1 / 900, g=0.01, h=0.3, umax0=2.2, umax1=0.5,
+                            a=float(rng.uniform(0.0, 0.5)))
+            p = replace(p, y_next_independent_of_x=True)
+            grids = StageGrids.full(0.0, 1.0, 1 / 600, N)
+            fast = shift2.backward_pass(replace(p, cost_lower_bound=True), grids)
+            slow = shift2.backward_pass(p, grids)
+            for a, b in zip(fast[:5], slow[:5]):
+                assert np.array_equal(a, b)
+            assert np.isfinite(fast[0][0]).any() and fast[7] > 0
+            a = shift2.solve(replace(p, cost_lower_bound=True), grids)
+            b = shift2.solve(p, grids)
+            assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
+    finally:
+        numba.set_num_threads(old)
+
+
+def test_cost_lower_bound_is_checked():
+    """A model whose bound is not one (the toy bound assumes a >= 0; with a < 0 the |u| term is
+    smallest at the largest |u|, not at the smallest) is caught by the spot check with a clear
+    error, not wrong costs-to-go."""
+    rng = np.random.default_rng(3)
+    N = 6
+    p = toy_problem(N, np.linspace(-3, 3, 41), [0.0, 0.5], rng.uniform(-2, 3, N), LayerGrid(0.0, 0.5, 5), False,
+                    x_final=None, y0=1.0, rate=1 / 900, a=-2.0)
+    grids = StageGrids.full(0.0, 1.0, 1 / 600, N)
+    with pytest.raises(ValueError, match="bounds the stage cost from below"):
+        shift2.backward_pass(replace(p, y_next_independent_of_x=True, cost_lower_bound=True), grids)
+    shift2.backward_pass(replace(p, cost_lower_bound=True), grids)   # unused without y_next_independent_of_x
+
+
 def test_thermal_current_range_contains_every_admissible_current(bus, braunschweig):
     """``thermal_current_range`` is a superset of the currents with a finite thermal cost, and
     tight: its ends lie within one control step of the admissible currents."""

@@ -23,7 +23,7 @@ FUNCTIONS = ModelFunctions(
     module="toymodels2",
     names=(("__MODEL_FEATURES__", "toy2_features"), ("__MODEL_COST__", "toy2_cost"),
            ("__MODEL_NEXT__", "toy2_next"), ("__MODEL_CLASS__", "toy2_class"),
-           ("__MODEL_URANGE__", "toy2_urange")),
+           ("__MODEL_URANGE__", "toy2_urange"), ("__MODEL_COST_LB__", "toy2_cost_lb")),
 )
 
 
@@ -37,6 +37,14 @@ def toy2_cost(k, F, i, y, u, v, w, p, t):
     e = w[0] - u
     c = e * e + p[P_A] * abs(u) + p[P_C] * y + p[P_E] * v
     return c if u <= p[P_UMAX0] - p[P_UMAX1] * y else np.inf
+
+
+@njit(cache=True, inline="always")
+def toy2_cost_lb(k, F, i, y, ua, ub, v, w, p, t):
+    """A lower bound of toy2_cost over u in [ua, ub] (a >= 0): each term at its own minimiser."""
+    e = w[0] - min(max(w[0], ua), ub)
+    uz = min(max(0.0, ua), ub)
+    return e * e + p[P_A] * abs(uz) + p[P_C] * y + p[P_E] * v
 
 
 @njit(cache=True, inline="always")

@@ -73,6 +73,12 @@ class Shift2Problem:
     cost_independent_of_y: with y_next_independent_of_x, the stage cost does not depend on y
             either (a constant battery resistance); the kernel then evaluates each (x, u, v)
             cost once for all layers. Spot-checked like the other promise.
+    cost_lower_bound: the model's ``cost_lb`` function bounds its stage cost from below over an
+            interval of u. With y_next_independent_of_x (and not cost_independent_of_y; ignored
+            otherwise) the kernel then runs a branch and bound per stage: a probe (every 16th u) gives each
+            state an upper bound, blocks of 8 controls whose bound (cost bound + the smallest
+            cost-to-go they can read) cannot beat it are skipped, the rest evaluated. The same
+            cost-to-go bit for bit, fewer evaluations (docs/engine.md). Spot-checked.
     x0, x_bounds, x_final, x_final_tol, terminal_weight, control_range: as ShiftProblem.
     explain: optional callable(stage, x_lo, x_hi) -> str with the physical reason of an
     infeasible stage.
@@ -101,6 +107,7 @@ class Shift2Problem:
     resets: bool = False
     y_next_independent_of_x: bool = False
     cost_independent_of_y: bool = False
+    cost_lower_bound: bool = False
     terminal_weight: float | None = None
     control_range: np.ndarray | None = None
     explain: Callable[[int, float, float], str] | None = field(default=None, compare=False)
@@ -124,6 +131,7 @@ class Shift2Solution:
     transitions: int
     runtime_s: float
     grids: StageGrids
+    bounds: int = 0            # (state, control block) lower bounds evaluated (cost_lower_bound)
 
 
 def _kernels(problem: Shift2Problem):
@@ -203,10 +211,11 @@ def _same(a: float, b: float) -> bool:
 
 
 def _check_promises(problem: Shift2Problem, k, U, V, W, P, T, samples: int = 16) -> None:
-    """Spot check of ``y_next_independent_of_x`` (the model's next y at both ends of the x range)
-    and ``cost_independent_of_y`` (the stage cost at the lowest and highest layer) for a few
-    (stage, layer, u, v). The fast kernels would otherwise compute wrong costs-to-go without
-    any sign. A few model calls from Python per backward pass."""
+    """Spot check of ``y_next_independent_of_x`` (the model's next y at both ends of the x range),
+    ``cost_independent_of_y`` (the stage cost at the lowest and highest layer) and
+    ``cost_lower_bound`` (the bound over an interval of u at most the finite costs inside it)
+    for a few (stage, layer, u, v). The fast kernels would otherwise compute wrong costs-to-go
+    without any sign. A few model calls from Python per backward pass."""
     lo, hi = problem.x_bounds
     nf = problem.n_features
     F = np.empty((nf, 2))
@@ -228,6 +237,18 @@ def _check_promises(problem: Shift2Problem, k, U, V, W, P, T, samples: int = 16)
                 raise ValueError(
                     f"the problem says its stage cost does not depend on y (cost_independent_of_y), but the "
                     f"model gives {c0!r} at y = {yv[0]} and {c1!r} at y = {yv[-1]} (stage {st})")
+        if problem.cost_lower_bound:
+            j = int(rng.integers(U.size))
+            ua, ub = float(U[min(j, U.size - 1)]), float(U[min(j + 8, U.size - 1)])
+            for i in range(2):
+                lb = k.MODEL_COST_LB(st, F, i, y, ua, ub, v, W[st], P, T)
+                for uu in np.linspace(ua, ub, 5):
+                    c = k.MODEL_COST(st, F, i, y, float(uu), v, W[st], P, T)
+                    if c < np.inf and not lb <= c:
+                        raise ValueError(
+                            f"the problem says its model bounds the stage cost from below (cost_lower_bound), "
+                            f"but the model gives the bound {lb!r} over u in [{ua}, {ub}] above the cost {c!r} "
+                            f"at u = {uu} (stage {st}, x = {(lo, hi)[i]}, y = {y}, v = {v})")
         a = k.MODEL_NEXT(st, F, 0, y, u, v, W[st], P, T)
         b = k.MODEL_NEXT(st, F, 1, y, u, v, W[st], P, T)
         if not _same(a, b):
@@ -238,7 +259,8 @@ def _check_promises(problem: Shift2Problem, k, U, V, W, P, T, samples: int = 16)
 
 
 def backward_pass(problem: Shift2Problem, grids: StageGrids):
-    """(Jext (N+1, ny, n+1), BL, BH (N+1, ny), YL, YH (N+1), transitions, first empty stage or -1).
+    """(Jext (N+1, ny, n+1), BL, BH (N+1, ny), YL, YH (N+1), transitions, first empty stage or -1,
+    bounds evaluated).
     YL/YH: admissible secondary range per stage, narrowed by the boundary lines in y."""
     k = _kernels(problem)
     S, U, V, W, P, T = _arrays(problem)
@@ -262,11 +284,13 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
     YL, YH = _y_ranges(problem)
     JR = _control_range(problem, grids)
     g0 = np.ascontiguousarray(grids.g0, dtype=np.float64)
-    transitions, bad = k.backward(S, U, V, W, P, T, problem.n_features, g0, grids.d, grids.n,
-                                  float(L.y0), float(L.dy), L.n, YL, YH, Jext, BL, BH, BISECT_ITERS, JR,
-                                  not problem.discrete, problem.resets, problem.y_next_independent_of_x,
-                                  problem.cost_independent_of_y)
-    return Jext, BL, BH, YL, YH, int(transitions), int(bad)
+    # the branch and bound is part of _stage_yfix (the shared-cost and general kernels have none)
+    prune = problem.cost_lower_bound and problem.y_next_independent_of_x and not problem.cost_independent_of_y
+    transitions, bounds, bad = k.backward(S, U, V, W, P, T, problem.n_features, g0, grids.d, grids.n,
+                                          float(L.y0), float(L.dy), L.n, YL, YH, Jext, BL, BH, BISECT_ITERS, JR,
+                                          not problem.discrete, problem.resets, problem.y_next_independent_of_x,
+                                          problem.cost_independent_of_y, prune)
+    return Jext, BL, BH, YL, YH, int(transitions), int(bad), int(bounds)
 
 
 def solve(problem: Shift2Problem, grids: StageGrids) -> Shift2Solution:
@@ -274,7 +298,7 @@ def solve(problem: Shift2Problem, grids: StageGrids) -> Shift2Solution:
     S, U, V, W, P, T = _arrays(problem)
     L = problem.layers
     t0 = time.perf_counter()
-    Jext, BL, BH, YL, YH, transitions, bad = backward_pass(problem, grids)
+    Jext, BL, BH, YL, YH, transitions, bad, bounds = backward_pass(problem, grids)
     if bad >= 0:
         raise _diagnose(problem, k, bad)
     g0 = np.ascontiguousarray(grids.g0, dtype=np.float64)
@@ -288,7 +312,8 @@ def solve(problem: Shift2Problem, grids: StageGrids) -> Shift2Solution:
     if problem.terminal_weight is not None:
         cost += problem.terminal_weight * (X[-1] - problem.x_final) ** 2
     return Shift2Solution(x=X, y=Y, control_index=ju, control2_index=jv, control=U[ju], control2=V[jv],
-                          stage_cost=Lc, cost=cost, transitions=transitions, runtime_s=runtime, grids=grids)
+                          stage_cost=Lc, cost=cost, transitions=transitions, runtime_s=runtime, grids=grids,
+                          bounds=bounds)
 
 
 def _diagnose(problem: Shift2Problem, k, stage: int, from_start: bool = False) -> InfeasibleError:

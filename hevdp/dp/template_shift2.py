@@ -26,6 +26,13 @@
 #                                                the kernel for models whose next y does not
 #                                                depend on x, to skip inadmissible controls
 #                                                per sub-block of SUB nodes.
+#   MODEL_COST_LB(k, F, i, y, ua, ub, v, w, p, t) -> float; a lower bound of MODEL_COST over
+#                                                every u in [ua, ub] at that state, y and v
+#                                                (feasibility may be ignored: a bound of the
+#                                                finite costs); -inf says nothing. Used only when
+#                                                the problem says it has one (``prune``), by the
+#                                                branch-and-bound stage of models whose next y
+#                                                does not depend on x (``_block_flags``).
 #   The functions are inlined into the parallel loops: keep them branch-free (selects, no early
 #   returns); an early return in an inlined function stopped a node loop from vectorising.
 #   w = exogenous inputs of stage k (row of W), p = scalar parameters, t = model tables.
@@ -47,10 +54,15 @@ from __MODEL_MODULE__ import __MODEL_COST__ as MODEL_COST
 from __MODEL_MODULE__ import __MODEL_NEXT__ as MODEL_NEXT
 from __MODEL_MODULE__ import __MODEL_CLASS__ as MODEL_CLASS
 from __MODEL_MODULE__ import __MODEL_URANGE__ as MODEL_URANGE
+from __MODEL_MODULE__ import __MODEL_COST_LB__ as MODEL_COST_LB
 
 INF = np.inf
 BLOCK = 256
 SUB = 32               # nodes per sub-block of the admissible-control ranges (divides BLOCK)
+CB = 8                 # controls per block of the branch-and-bound pass (prune)
+PROBE = 16             # prune: every PROBE-th control is evaluated first (the upper bound)
+PRUNE_RTOL = 1e-12     # prune: a block is skipped only when its bound exceeds the best value
+                       # by this fraction of the bound's terms (far above rounding)
 EPS_INDEX = 1e-9       # tolerance (in x cells) of the next-state range test
 EPS_Y = 1e-9           # tolerance (in y cells) of the secondary range test
 SNAP = 1e-12           # positions within this fraction of a cell from a node are on the node
@@ -354,13 +366,14 @@ def _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH):
 
 
 @njit(cache=True, inline="always")
-def _active_nodes(JL, JH, j, i0, ia, ib):
+def _active_nodes(JL, JH, FLc, e, j, i0, ia, ib):
     """The nodes lo..hi of ia..ib (block starting at node i0) that the sub-blocks admitting
-    control j cover, as one range (their hull: one node loop); lo > hi when none admits it."""
+    control j and flagged in row e of FLc (FLc[e, q] != 0) cover, as one range (their hull: one node loop);
+    lo > hi when none admits it."""
     first = -1
     last = -1
     for q in range((ia - i0) // SUB, (ib - i0) // SUB + 1):
-        act = (JL[q] <= j) & (j <= JH[q])
+        act = (JL[q] <= j) & (j <= JH[q]) & (FLc[e, q] != 0)
         first = q if (act and first < 0) else first
         last = q if act else last
     lo = max(ia, i0 + first * SUB)
@@ -370,7 +383,8 @@ def _active_nodes(JL, JH, j, i0, ia, ib):
 
 
 @njit(cache=True, parallel=True)
-def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb):
+def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb, step, FL,
+                flags):
     """``_stage`` for a model whose next y does not depend on x (U ascending):
     * the next y is computed once per layer and control pair; pairs leaving [yl, yh] are skipped;
     * the node range is clipped to the boundary lines of the two layers read, so the node loop
@@ -379,7 +393,10 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
       ranges (MODEL_URANGE) are evaluated.
     Same values as ``_stage`` (test): only transitions with an infinite value are left out. A
     kernel of its own: with both loops in one parallel body the node loop of this one did not
-    vectorise (4x slower per transition, BENCHMARKS.md)."""
+    vectorise (4x slower per transition, BENCHMARKS.md).
+    Branch and bound (``prune``): step = PROBE evaluates every PROBE-th control only (the probe:
+    an upper bound of each node's value in Jk); flags: only the sub-blocks flagged by
+    ``_block_flags`` for the control's block (FL[task, c, (j - ja) // CB]), merged with Jk."""
     nblocks = (n + BLOCK - 1) // BLOCK
     ntasks = ny * nblocks
     counts = np.zeros(ntasks, dtype=np.int64)
@@ -392,11 +409,25 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
         best = np.full(i1 - i0, INF)
         JL = np.empty(nsub, dtype=np.int64)
         JH = np.empty(nsub, dtype=np.int64)
+        # the flags of this task (1 everywhere without flags) as a local 2-D array indexed in
+        # place: a row view taken in the control loop kept the node loop from vectorising
+        FLc = np.empty((FL.shape[2], nsub), dtype=np.int64)
+        FLany = np.empty(FL.shape[2], dtype=np.int64)
         cnt = 0
         for c in range(nv):
             v = V[c]
+            for e in range(FL.shape[2]):
+                anyf = 0
+                for q in range(nsub):
+                    f = FL[task, c, e, q] if flags else 1
+                    FLc[e, q] = f
+                    anyf |= f
+                FLany[e] = anyf
             jmin, jmax = _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH)
-            for j in range(jmin, jmax + 1):
+            for j in range(jmin, jmax + 1, step):
+                e = (j - ja) // CB
+                if FLany[e] == 0:
+                    continue      # no sub-block flagged for this control's block
                 s = S[k, j]
                 u = U[j]
                 yn = MODEL_NEXT(k, F, np.uint64(i0), y, u, v, w, P, T)
@@ -409,7 +440,7 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
                 if ib < ia:
                     continue
                 up = np.uint64(0) if frac == 0.0 else np.uint64(1)
-                lo, hi = _active_nodes(JL, JH, j, i0, ia, ib)
+                lo, hi = _active_nodes(JL, JH, FLc, e, j, i0, ia, ib)
                 if hi < lo:
                     continue
                 cnt += hi - lo + 1
@@ -424,8 +455,189 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
                     rr = np.uint64(i - i0)
                     b0 = best[rr]
                     best[rr] = val if val < b0 else b0
-        for rr in range(i1 - i0):
-            Jk[mrow, i0 + rr] = best[rr]
+        for rr in range(i1 - i0):   # (flags: the probe's values are in Jk)
+            b0 = Jk[mrow, i0 + rr] if flags else INF
+            Jk[mrow, i0 + rr] = best[rr] if best[rr] < b0 else b0
+        counts[task] = cnt
+    return counts.sum()
+
+
+@njit(cache=True, inline="always")
+def _row_min(Jn, r, qa, fa, ua, qb, fb, ub, qn, cross):
+    """Smallest value of row r's linear interpolant over the x positions between (qa, fa) and
+    (qb, fb) (node, fraction; up = 0 on a node): the two ends and, when the range crosses node
+    qn, that node. +inf when every candidate is infinite or NaN (NaN never wins)."""
+    a = Jn[r, qa]
+    a = a + fa * (Jn[r, qa + ua] - a)
+    b = Jn[r, qb]
+    b = b + fb * (Jn[r, qb + ub] - b)
+    e = Jn[r, qn]
+    e = e if cross else INF
+    m = INF
+    m = a if a < m else m
+    m = b if b < m else m
+    return e if e < m else m
+
+
+@njit(cache=True, parallel=True)
+def _block_table(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, g0n, BLn, BHn, yl, yh, ja, jb, BTI, BTR, BTF):
+    """For ``_block_flags``, per layer m, v index c and block e of CB controls (from ja, within
+    ja..jb): what the block's admitted control pairs (next y inside the next stage's range,
+    some node inside the boundary lines of the layers read, as in ``_stage_yfix``) have in
+    common, found once per stage for all nodes. BTI[m, c, e] = (first, last admitted control,
+    the union of their node ranges lo, hi); BTR[m, c, e] = (lower layer r of their next y, 0:
+    all on layer r, 1: in the cell (r, r + 1), 2: in more than one cell, -1: none admitted);
+    BTF[m, c, e] = their smallest and largest fraction fy in y."""
+    nv = V.shape[0]
+    ne = BTI.shape[2]
+    w = W[k]
+    ylo, yhi, tol = _tolerances(yl, yh, dy, d)
+    for task in prange(ny * nv):
+        mrow = task // nv
+        c = task - mrow * nv
+        y = Y0 + mrow * dy
+        v = V[c]
+        for e in range(ne):
+            j0 = ja + e * CB
+            j1 = min(jb, j0 + CB - 1)
+            jlo = j1 + 1
+            jhi = j0 - 1
+            r0 = -1
+            mixed = False
+            pair = False
+            fy_lo = 1.0
+            fy_hi = 0.0
+            ulo = n
+            uhi = -1
+            for j in range(j0, j1 + 1):
+                s = S[k, j]
+                yn = MODEL_NEXT(k, F, np.uint64(0), y, U[j], v, w, P, T)
+                r, r2, fy, xl, xh = _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol)
+                if not (xl <= xh):
+                    continue
+                mf, frac = _split((g0k + s - g0n) / d)
+                ia = max(0, int(np.ceil((xl - g0k - s) / d)), -mf)
+                ib = min(n - 1, int(np.floor((xh - g0k - s) / d)), n - 1 - mf)
+                if ib < ia:
+                    continue
+                jlo = min(jlo, j)
+                jhi = max(jhi, j)
+                ulo = min(ulo, ia)
+                uhi = max(uhi, ib)
+                mixed = mixed or (r0 >= 0 and np.int64(r) != r0)
+                r0 = np.int64(r)
+                pair = pair or r2 != r
+                fy_lo = min(fy_lo, fy)
+                fy_hi = max(fy_hi, fy)
+            BTI[mrow, c, e, 0] = jlo
+            BTI[mrow, c, e, 1] = jhi
+            BTI[mrow, c, e, 2] = ulo
+            BTI[mrow, c, e, 3] = uhi
+            BTR[mrow, c, e, 0] = r0
+            BTR[mrow, c, e, 1] = -1 if jhi < jlo else (2 if mixed else (1 if pair else 0))
+            BTF[mrow, c, e, 0] = fy_lo
+            BTF[mrow, c, e, 1] = fy_hi
+
+
+@njit(cache=True, parallel=True)
+def _block_flags(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb, FL, BTI,
+                 BTR, BTF):
+    """The bound pass of the branch and bound of ``_stage_yfix`` (models with MODEL_COST_LB):
+    FL[task, c, e, q] = 1 when some node of sub-block q may improve on the probe's value in Jk
+    with a control pair of block e (controls ja + e CB .. + CB - 1) and v index c, else 0.
+
+    Per node, the lower bound of a block is MODEL_COST_LB over the block's currents (clipped to
+    the sub-block's admissible range) plus a lower bound of the cost-to-go it reads: the
+    block's next y share one cell of layers (r, r + 1) with fractions in [fy_lo, fy_hi], and the
+    bilinear value (1 - fy) f_r(x) + fy f_r+1(x) is at least (1 - fy) min f_r + fy min f_r+1 over
+    the block's x range, a linear function of fy, smallest at an end of [fy_lo, fy_hi]. A block
+    whose next y spread over two cells of layers, or whose x range spans more than one cell,
+    or a node at the edge of the grid, is flagged without a bound. A flagged block is evaluated
+    in full; the minimum over the rest cannot be below the probe's value, so the cost-to-go is
+    the same bit for bit (test). Returns the number of (node, block) bounds evaluated."""
+    nblocks = (n + BLOCK - 1) // BLOCK
+    ntasks = ny * nblocks
+    counts = np.zeros(ntasks, dtype=np.int64)
+    w = W[k]
+    nv = V.shape[0]
+    ylo, yhi, tol = _tolerances(yl, yh, dy, d)
+    for task in prange(ntasks):
+        mrow, b, y, i0, i1 = _layer_block(task, nblocks, Y0, dy, n)
+        nsub = (i1 - i0 + SUB - 1) // SUB
+        JL = np.empty(nsub, dtype=np.int64)
+        JH = np.empty(nsub, dtype=np.int64)
+        cnt = 0
+        for c in range(nv):
+            v = V[c]
+            for e in range(FL.shape[2]):
+                for q in range(FL.shape[3]):
+                    FL[task, c, e, q] = 0
+            jmin, jmax = _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH)
+            for e in range((jmin - ja) // CB, (jmax - ja) // CB + 1):
+                # the block's admitted pairs (_block_table; a superset for this node block)
+                code = BTR[mrow, c, e, 1]
+                jlo = max(BTI[mrow, c, e, 0], jmin)
+                jhi = min(BTI[mrow, c, e, 1], jmax)
+                ulo = max(BTI[mrow, c, e, 2], i0)
+                uhi = min(BTI[mrow, c, e, 3], i1 - 1)
+                if code < 0 or jhi < jlo or uhi < ulo:
+                    continue      # no admitted pair: _stage_yfix skips them all
+                r0 = BTR[mrow, c, e, 0]
+                mixed = code == 2
+                pair = code == 1
+                fy_lo = BTF[mrow, c, e, 0]
+                fy_hi = BTF[mrow, c, e, 1]
+                ma, fa = _split((g0k + S[k, jlo] - g0n) / d)
+                mb, fb = _split((g0k + S[k, jhi] - g0n) / d)
+                mlo = min(ma, mb)
+                mhi = max(ma, mb)
+                # nodes whose reads all lie on the grid, bounded; the others flagged
+                rlo = max(ulo, -mlo)
+                rhi = min(uhi, n - 1 - mhi)
+                if mixed or mhi - mlo > 1:
+                    rlo = uhi + 1
+                    rhi = uhi
+                cross = mhi > mlo
+                ua_ = np.uint64(0) if fa == 0.0 else np.uint64(1)
+                ub_ = np.uint64(0) if fb == 0.0 else np.uint64(1)
+                ra = np.uint64(r0)
+                rb = ra + (np.uint64(1) if pair else np.uint64(0))
+                for q in range(nsub):
+                    q0 = i0 + q * SUB
+                    q1 = min(i1, q0 + SUB) - 1
+                    j0q = max(jlo, JL[q])
+                    j1q = min(jhi, JH[q])
+                    if j1q < j0q or q1 < ulo or q0 > uhi:
+                        continue
+                    lo = max(q0, rlo)
+                    hi = min(q1, rhi)
+                    # nodes of the union outside the bounded range: flagged
+                    edge = (max(q0, ulo) < lo) | (min(q1, uhi) > hi)
+                    if edge:
+                        FL[task, c, e, q] = 1
+                        continue
+                    ul = U[j0q]
+                    uh = U[j1q]
+                    hit = 0
+                    for i in range(lo, hi + 1):
+                        cl = MODEL_COST_LB(k, F, np.uint64(i), y, ul, uh, v, w, P, T)
+                        qa = np.uint64(ma + i)
+                        qb = np.uint64(mb + i)
+                        qn = np.uint64(mhi + i)
+                        m1 = _row_min(Jn, ra, qa, fa, ua_, qb, fb, ub_, qn, cross)
+                        m2 = _row_min(Jn, rb, qa, fa, ua_, qb, fb, ub_, qn, cross)
+                        c1 = m1 + fy_lo * (m2 - m1)
+                        c1 = m1 if fy_lo == 0.0 else c1
+                        c2 = m1 + fy_hi * (m2 - m1)
+                        c2 = m1 if fy_hi == 0.0 else c2
+                        jl = INF
+                        jl = c1 if c1 < jl else jl
+                        jl = c2 if c2 < jl else jl
+                        lb = cl + jl
+                        thr = Jk[mrow, i] + PRUNE_RTOL * (abs(cl) + abs(jl))
+                        hit += np.int64(1) if lb <= thr else np.int64(0)
+                    cnt += hi - lo + 1
+                    FL[task, c, e, q] = 1 if hit > 0 else 0
         counts[task] = cnt
     return counts.sum()
 
@@ -454,6 +666,7 @@ def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, 
         cost = np.empty(i1 - i0)
         JL = np.empty(nsub, dtype=np.int64)
         JH = np.empty(nsub, dtype=np.int64)
+        ones = np.ones((1, nsub), dtype=np.int64)
         cnt = 0
         jmin, jmax = _subblock_controls(k, F, U, Y0, v, w, P, T, ja, jb, i0, i1, JL, JH)
         for j in range(jmin, jmax + 1):
@@ -464,7 +677,7 @@ def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, 
             ib = min(i1 - 1, n - 1 - mf)
             if ib < ia:
                 continue
-            ca, cb = _active_nodes(JL, JH, j, i0, ia, ib)
+            ca, cb = _active_nodes(JL, JH, ones, 0, j, i0, ia, ib)
             if cb < ca:
                 continue
             for i in range(ca, cb + 1):
@@ -767,18 +980,27 @@ def _y_edges(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, 
 
 @njit(cache=True)
 def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, iters, JR, y_edges, resets,
-             yfix, yshared):
+             yfix, yshared, prune):
     """Backward recursion over all stages. Jext[N], BL[N], BH[N] (terminal) are filled on entry;
     YL/YH[k]: admissible secondary range of stage k. yfix: the model's next y does not depend on
-    x (``_stage_yfix``); yshared: nor does its stage cost depend on y (``_stage_yshared``).
-    Returns (transitions, first empty stage or -1)."""
+    x (``_stage_yfix``); yshared: nor does its stage cost depend on y (``_stage_yshared``);
+    prune: with yfix (and not yshared), MODEL_COST_LB bounds the stage cost: branch and bound
+    (probe, ``_block_flags``, the flagged blocks). Returns (transitions evaluated, bounds
+    evaluated, first empty stage or -1)."""
     N = W.shape[0]
     F = np.empty((nf, n))
     Jk = np.empty((ny, n))
     A = np.full(n, INF)
     JB = np.zeros(((n + BLOCK - 1) // BLOCK, V.shape[0], 2), dtype=np.int64)
     Jv = np.empty((V.shape[0] if yshared else 0, ny, n))
+    nblk = (n + BLOCK - 1) // BLOCK
+    FL = np.zeros((ny * nblk, V.shape[0], U.shape[0] // CB + 1, BLOCK // SUB), dtype=np.int8)
+    nbt = ny if prune else 0
+    BTI = np.empty((nbt, V.shape[0], U.shape[0] // CB + 1, 4), dtype=np.int64)
+    BTR = np.empty((nbt, V.shape[0], U.shape[0] // CB + 1, 2), dtype=np.int64)
+    BTF = np.empty((nbt, V.shape[0], U.shape[0] // CB + 1, 2))
     total = 0
+    bounds = 0
     for k in range(N - 1, -1, -1):
         g0k = G0[k]
         _features_grid(g0k, d, n, nf, P, T, F)
@@ -790,7 +1012,16 @@ def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, i
                                     BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], Jv)
         elif yfix and not resets:
             total += _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
-                                 BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1])
+                                 BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], PROBE if prune else 1,
+                                 FL, False)
+            if prune:
+                _block_table(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, G0[k + 1], BL[k + 1], BH[k + 1],
+                             YL[k + 1], YH[k + 1], JR[k, 0], JR[k, 1], BTI, BTR, BTF)
+                bounds += _block_flags(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1],
+                                       BL[k + 1], BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], FL,
+                                       BTI, BTR, BTF)
+                total += _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1],
+                                     BL[k + 1], BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], 1, FL, True)
         else:
             total += _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
                             BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], resets, A, JB)
@@ -806,8 +1037,8 @@ def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, i
                 if y >= YL[k] - EPS_Y * dy and y <= YH[k] + EPS_Y * dy:
                     anyfeas = True
         if not anyfeas:
-            return total, k
-    return total, -1
+            return total, bounds, k
+    return total, bounds, -1
 
 
 @njit(cache=True)

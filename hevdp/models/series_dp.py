@@ -30,8 +30,8 @@ from ..dp.codegen import ModelFunctions
 
 (P_R, P_EGU_MAX, P_FUEL_INV_DP, P_FUEL_OFF, P_FUEL_N, P_OCV_N, P_OCV_INV_DSOC, P_IMAX_DIS,
  P_IMAX_CH, P_UMIN, P_UOCMAX, P_DT, P_BETA, P_FUEL_ZERO, P_SURPLUS, P_RT_OFF, P_RT_Y0,
- P_INV_HEAT_CAP, P_INV_COP, P_T_IDLE, P_RT_INV_DY, P_RT_N) = range(22)
-N_PARAMS = 22
+ P_INV_HEAT_CAP, P_INV_COP, P_T_IDLE, P_RT_INV_DY, P_RT_N, P_FLB_OFF) = range(23)
+N_PARAMS = 23
 N_FEATURES = 3
 
 FUNCTIONS = ModelFunctions(
@@ -42,19 +42,19 @@ THERMAL_FUNCTIONS = ModelFunctions(
     module="hevdp.models.series_dp",
     names=(("__MODEL_FEATURES__", "soc_features"), ("__MODEL_COST__", "thermal_cost"),
            ("__MODEL_NEXT__", "thermal_next"), ("__MODEL_CLASS__", "layer_dependent"),
-           ("__MODEL_URANGE__", "thermal_current_range")),
+           ("__MODEL_URANGE__", "thermal_current_range"), ("__MODEL_COST_LB__", "thermal_cost_lb")),
 )
 GEAR_FUNCTIONS = ModelFunctions(
     module="hevdp.models.series_dp",
     names=(("__MODEL_FEATURES__", "soc_features"), ("__MODEL_COST__", "gear_cost"),
            ("__MODEL_NEXT__", "gear_next"), ("__MODEL_CLASS__", "layer_dependent"),
-           ("__MODEL_URANGE__", "soc_current_range")),
+           ("__MODEL_URANGE__", "soc_current_range"), ("__MODEL_COST_LB__", "no_cost_lower_bound")),
 )
 STARTSTOP_FUNCTIONS = ModelFunctions(
     module="hevdp.models.series_dp",
     names=(("__MODEL_FEATURES__", "soc_features"), ("__MODEL_COST__", "startstop_cost"),
            ("__MODEL_NEXT__", "startstop_next"), ("__MODEL_CLASS__", "startstop_class"),
-           ("__MODEL_URANGE__", "soc_current_range")),
+           ("__MODEL_URANGE__", "soc_current_range"), ("__MODEL_COST_LB__", "no_cost_lower_bound")),
 )
 
 
@@ -87,6 +87,28 @@ def _fuel_rate(pg, p, t):
     j = np.uint64(p[P_FUEL_OFF]) + m
     fr = t[j] + (pos - m) * (t[j + 1] - t[j])
     return fr if pg > 0.0 else p[P_FUEL_ZERO]
+
+
+def fuel_rate_floor_table(fuel_table) -> np.ndarray:
+    """The largest nondecreasing table below the fuel-rate table: entry m is the smallest rate
+    at table powers m, m + 1, ... Its linear interpolant lies below the fuel rate's at every
+    power (each is a convex combination of node values, entry by entry smaller) and does not
+    decrease with power, so at the smallest EGU power of an interval it bounds the fuel rate
+    over the whole interval (``thermal_cost_lb``). For a monotone fuel table (the EGU's optimal
+    operating line) it is the table itself. Numerics, not physics."""
+    f = np.asarray(fuel_table, dtype=float)
+    return np.minimum.accumulate(f[::-1])[::-1].copy()
+
+
+@njit(cache=True, inline="always")
+def _fuel_rate_floor(pg, p, t):
+    """A lower bound of ``_fuel_rate`` at every power >= pg >= 0 (``fuel_rate_floor_table``,
+    at table offset P_FLB_OFF; the idle rate P_FUEL_ZERO counts when pg is 0)."""
+    pos = min(pg * p[P_FUEL_INV_DP], p[P_FUEL_N] - 1.000001)   # as in _fuel_rate
+    m = np.uint64(pos)
+    j = np.uint64(p[P_FLB_OFF]) + m
+    fr = t[j] + (pos - m) * (t[j + 1] - t[j])
+    return fr if pg > 0.0 else min(fr, p[P_FUEL_ZERO])
 
 
 @njit(cache=True, inline="always")
@@ -132,6 +154,28 @@ def thermal_cost(k, F, i, y, u, v, w, p, t):
     ok = (u <= p[P_IMAX_DIS]) & (-u <= p[P_IMAX_CH]) & (ut >= p[P_UMIN]) & (ut <= p[P_UOCMAX]) \
         & (pb <= w[1] + p_cool_el + p[P_SURPLUS]) & (pg <= p[P_EGU_MAX])
     return c if ok else np.inf
+
+
+@njit(cache=True, inline="always")
+def thermal_cost_lb(k, F, i, y, ua, ub, v, w, p, t):
+    """A lower bound of ``thermal_cost`` over every current in [ua, ub] (feasibility ignored),
+    for the two-state engine's branch and bound: the battery power P_b = U_oc I - R I^2 is
+    concave, largest at the current of [ua, ub] nearest its peak U_oc / 2R, where the EGU
+    power is smallest; the fuel-rate floor does not decrease with the EGU power; the current
+    weight is smallest at the current nearest 0. Branch-free (inlined)."""
+    r = resistance_at(y, p, t)
+    ocv = F[0, i]
+    up = min(max(0.5 * ocv / r, ua), ub)
+    pb = ocv * up - r * up * up
+    pg = max(w[0] + v * p[P_INV_COP] - pb, 0.0)
+    uz = min(max(0.0, ua), ub)
+    return (_fuel_rate_floor(pg, p, t) + p[P_BETA] * uz * uz * 1e-5) * p[P_DT]
+
+
+@njit(cache=True, inline="always")
+def no_cost_lower_bound(k, F, i, y, ua, ub, v, w, p, t):
+    """For the two-state models without a stage-cost bound (the engine does not prune)."""
+    return -np.inf
 
 
 @njit(cache=True, inline="always")

@@ -72,6 +72,9 @@ def build_thermal_problem(
     P[sd.P_RT_INV_DY] = (n_rt - 1) / (t_hi - t_lo)
     P[sd.P_RT_N] = n_rt
     T = np.concatenate([T, r_tab])
+    fuel = T[int(P[sd.P_FUEL_OFF]):int(P[sd.P_FUEL_OFF] + P[sd.P_FUEL_N])]
+    P[sd.P_FLB_OFF] = T.size
+    T = np.concatenate([T, sd.fuel_rate_floor_table(fuel)])   # for thermal_cost_lb
     P[sd.P_INV_HEAT_CAP] = 1.0 / (b.mass_kg * b.specific_heat_J_per_kgK)
     P[sd.P_INV_COP] = 1.0 / cop
     W, U, S, explain = _common(bus, demand, controls_A, dt_s)
@@ -95,6 +98,7 @@ def build_thermal_problem(
         y_final_band=temperature_final_band_C, control_range=JR, explain=explain, control_range_fn=range_fn,
         y_next_independent_of_x=True,   # eq. 6.8: the heating depends on I and theta, not on the SOC
         cost_independent_of_y=activation_energy_J_per_mol == 0.0,   # constant R: the same cost in every layer
+        cost_lower_bound=True,          # thermal_cost_lb: branch and bound over blocks of currents
     )
 
 

@@ -56,7 +56,8 @@ def thermal_case(case: Case, base_dir: Path):
         "battery_loss_kWh": float(sig.battery_loss_W.sum() * dt / 3.6e6),
         "cost_objective": fin.cost, "runtime_s": res.runtime_s, "iterations": len(res.iterations),
         "n_states": fin.grids.n, "n_layers": prob.layers.n, "n_controls": prob.controls.size * prob.controls2.size,
-        "transitions": res.transitions, "balance_residual_max": float(np.max(balance_residual(sig))),
+        "transitions": res.transitions, "bounds": int(sum(s.bounds for s in res.iterations)),
+        "balance_residual_max": float(np.max(balance_residual(sig))),
         "feasible": True,
     }
     n = fin.control.size
