@@ -16,7 +16,7 @@ solver:
   current_step_A: 0.5
   current_min_A: -120
   current_max_A: 480        # 12C (docs/models.md)
-  iterations: 3             # thesis: 5; 3 passes (dSOC down to 2.5e-4): about 75 s a case on 2 cores (BENCHMARKS.md)
+  iterations: 3             # thesis: 5; 3 passes (dSOC down to 2.5e-4): about 40 s a case on 2 cores (BENCHMARKS.md)
   reduction_factor: 0.5
 study:
   kind: thermal
