@@ -35,6 +35,15 @@ def toy_problem(N, U, V, demand, layers, discrete, x_final=0.5, x_tol=1e-9, rate
         x_final=x_final, x_final_tol=x_tol, y_final_band=y_final_band, discrete=discrete)
 
 
+def assert_same_backward(fast, slow, min_finite: int = 1) -> None:
+    """Two ``backward_pass`` results agree bit for bit in the cost-to-go, boundary lines and y
+    limits, with at least ``min_finite`` finite cost-to-go values at stage 0 (a test that
+    compares two empty problems proves nothing)."""
+    for a, b in zip(fast[:5], slow[:5]):
+        assert np.array_equal(a, b)
+    assert np.isfinite(fast[0][0]).sum() >= min_finite
+
+
 def brute_force(p: Shift2Problem):
     """Exact enumeration of all control sequences with the plain-Python twin of the model."""
     N = p.n_stages
@@ -279,9 +288,7 @@ def test_yfix_kernel_equals_generic_kernel_on_thermal(bus, braunschweig):
     grids = StageGrids.full(0.0, 1.0, 0.004, 120)
     fast = shift2.backward_pass(p, grids)
     slow = shift2.backward_pass(replace(p, y_next_independent_of_x=False), grids)
-    for a, b in zip(fast[:5], slow[:5]):
-        assert np.array_equal(a, b)
-    assert np.isfinite(fast[0][0]).sum() > 100
+    assert_same_backward(fast, slow, 101)
     assert fast[5] < 0.85 * slow[5]
 
 
@@ -301,9 +308,8 @@ def test_yfix_kernel_equals_generic_kernel_on_toy(threads):
         slow = shift2.backward_pass(p, grids)
     finally:
         numba.set_num_threads(old)
-    for a, b in zip(fast[:5], slow[:5]):
-        assert np.array_equal(a, b)
-    assert np.isfinite(fast[0][0]).any() and fast[5] < slow[5]
+    assert_same_backward(fast, slow)
+    assert fast[5] < slow[5]
     a = shift2.solve(replace(p, y_next_independent_of_x=True), grids)
     b = shift2.solve(p, grids)
     assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
@@ -321,9 +327,7 @@ def test_branch_and_bound_gives_the_same_cost_to_go_on_thermal(bus, braunschweig
     grids = StageGrids.full(0.0, 1.0, 0.004, 100)
     fast = shift2.backward_pass(p, grids)
     slow = shift2.backward_pass(replace(p, cost_lower_bound=False), grids)
-    for a, b in zip(fast[:5], slow[:5]):
-        assert np.array_equal(a, b)
-    assert np.isfinite(fast[0][0]).sum() > 100
+    assert_same_backward(fast, slow, 101)
     assert fast[7] > 0 and slow[7] == 0
     assert fast[5] < 0.5 * slow[5]
     a, b = shift2.solve(p, grids), shift2.solve(replace(p, cost_lower_bound=False), grids)
@@ -348,9 +352,8 @@ def test_branch_and_bound_gives_the_same_cost_to_go_on_toy(threads):
             grids = StageGrids.full(0.0, 1.0, 1 / 600, N)
             fast = shift2.backward_pass(replace(p, cost_lower_bound=True), grids)
             slow = shift2.backward_pass(p, grids)
-            for a, b in zip(fast[:5], slow[:5]):
-                assert np.array_equal(a, b)
-            assert np.isfinite(fast[0][0]).any() and fast[7] > 0
+            assert_same_backward(fast, slow)
+            assert fast[7] > 0
             a = shift2.solve(replace(p, cost_lower_bound=True), grids)
             b = shift2.solve(p, grids)
             assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
@@ -431,9 +434,7 @@ def test_shared_cost_kernel_equals_generic_kernel_on_constant_resistance(bus, br
     grids = StageGrids.full(0.0, 1.0, 0.004, 120)
     fast = shift2.backward_pass(p, grids)
     slow = shift2.backward_pass(replace(p, y_next_independent_of_x=False, cost_independent_of_y=False), grids)
-    for a, b in zip(fast[:5], slow[:5]):
-        assert np.array_equal(a, b)
-    assert np.isfinite(fast[0][0]).sum() > 100
+    assert_same_backward(fast, slow, 101)
     assert shift2.solve(p, grids).cost == shift2.solve(replace(p, cost_independent_of_y=False), grids).cost
 
 
