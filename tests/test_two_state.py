@@ -375,6 +375,45 @@ def test_cost_lower_bound_is_checked():
     shift2.backward_pass(replace(p, cost_lower_bound=True), grids)   # unused without y_next_independent_of_x
 
 
+def test_thermal_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschweig):
+    """``thermal_cost_lb`` over [ua, ub] is at most ``thermal_cost`` at every current inside
+    (random stages, SOC, temperatures, cooling powers and intervals of 1-40 currents, both
+    resistance models), and tight: where every current of a short interval is feasible it is the
+    smallest cost there (the fuel table is monotone, so its floor is the table itself). The
+    fuel floor table does not decrease and lies below the fuel table."""
+    from hevdp.models import series_dp as sd
+
+    demand = slice_demand(braunschweig[1], 0, 1740)
+    U = control_grid(-120.0, 480.0, 0.5)
+    rng = np.random.default_rng(5)
+    F = np.empty((sd.N_FEATURES, 1))
+    col = np.empty(sd.N_FEATURES)
+    checked = 0
+    for ea in (0.0, 34700.0):
+        p = _thermal(bus, demand, 2.0, ea)
+        P, T = p.params, p.tables
+        off, nfuel, flb = int(P[sd.P_FUEL_OFF]), int(P[sd.P_FUEL_N]), int(P[sd.P_FLB_OFF])
+        fuel, floor = T[off:off + nfuel], T[flb:flb + nfuel]
+        assert np.all(np.diff(floor) >= 0) and np.all(floor <= fuel)
+        for _ in range(300):
+            k = int(rng.integers(p.n_stages))
+            sd.soc_features(float(rng.uniform(0.0, 1.0)), P, T, col)
+            F[:, 0] = col
+            y = float(rng.uniform(20.0, 30.0))
+            v = float(rng.choice(p.controls2))
+            j = int(rng.integers(U.size - 1))
+            jb = min(U.size - 1, j + int(rng.integers(1, 40)))
+            lb = sd.thermal_cost_lb.py_func(k, F, 0, y, U[j], U[jb], v, p.exo[k], P, T)
+            c = np.array([sd.thermal_cost.py_func(k, F, 0, y, u, v, p.exo[k], P, T) for u in U[j:jb + 1]])
+            fin = np.isfinite(c)
+            if fin.any():
+                assert lb <= c[fin].min()
+                checked += 1
+                if fin.all() and jb - j <= 8:
+                    assert c.min() - lb <= 1e-12 + 1e-9 * c.min()   # the bound is the cost at the top current
+    assert checked > 200
+
+
 def test_thermal_current_range_contains_every_admissible_current(bus, braunschweig):
     """``thermal_current_range`` is a superset of the currents with a finite thermal cost, and
     tight: its ends lie within one control step of the admissible currents."""
