@@ -366,6 +366,18 @@ def _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH):
 
 
 @njit(cache=True, inline="always")
+def _band_nodes(xl, xh, s, g0k, g0n, d, n, i0, i1):
+    """For a control with increment s: the next node offset mf and fraction frac of x + s, and
+    the nodes ia..ib of i0..i1-1 whose next x lies in the band [xl, xh] and on the next grid
+    (ib < ia: none). Shared by ``_stage_yfix`` and ``_block_table``, whose bounds hold only
+    for the transitions the stage kernel admits."""
+    mf, frac = _split((g0k + s - g0n) / d)
+    ia = max(i0, int(np.ceil((xl - g0k - s) / d)), -mf)
+    ib = min(i1 - 1, int(np.floor((xh - g0k - s) / d)), n - 1 - mf)
+    return mf, frac, ia, ib
+
+
+@njit(cache=True, inline="always")
 def _active_nodes(JL, JH, FLc, e, j, i0, ia, ib):
     """The nodes lo..hi of ia..ib (block starting at node i0) that the sub-blocks admitting
     control j and flagged in row e of FLc (FLc[e, q] != 0) cover, as one range (their hull: one node loop);
@@ -434,9 +446,7 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
                 r, r2, fy, xl, xh = _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol)
                 if not (xl <= xh):
                     continue
-                mf, frac = _split((g0k + s - g0n) / d)
-                ia = max(i0, int(np.ceil((xl - g0k - s) / d)), -mf)
-                ib = min(i1 - 1, int(np.floor((xh - g0k - s) / d)), n - 1 - mf)
+                mf, frac, ia, ib = _band_nodes(xl, xh, s, g0k, g0n, d, n, i0, i1)
                 if ib < ia:
                     continue
                 up = np.uint64(0) if frac == 0.0 else np.uint64(1)
@@ -515,9 +525,7 @@ def _block_table(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, g0n, BLn, BHn, y
                 r, r2, fy, xl, xh = _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol)
                 if not (xl <= xh):
                     continue
-                mf, frac = _split((g0k + s - g0n) / d)
-                ia = max(0, int(np.ceil((xl - g0k - s) / d)), -mf)
-                ib = min(n - 1, int(np.floor((xh - g0k - s) / d)), n - 1 - mf)
+                mf, frac, ia, ib = _band_nodes(xl, xh, s, g0k, g0n, d, n, 0, n)
                 if ib < ia:
                     continue
                 jlo = min(jlo, j)
