@@ -75,10 +75,11 @@ class Shift2Problem:
             cost once for all layers. Spot-checked like the other promise.
     cost_lower_bound: the model's ``cost_lb`` function bounds its stage cost from below over an
             interval of u. With y_next_independent_of_x (and not cost_independent_of_y; ignored
-            otherwise) the kernel then runs a branch and bound per stage: a probe (every 16th u) gives each
-            state an upper bound, blocks of 8 controls whose bound (cost bound + the smallest
-            cost-to-go they can read) cannot beat it are skipped, the rest evaluated. The same
-            cost-to-go bit for bit, fewer evaluations (docs/engine.md). Spot-checked.
+            otherwise) the kernel then runs a branch and bound per stage: a probe (every 16th
+            u) gives each state an upper bound, blocks of 8 controls whose bound (cost bound +
+            the smallest cost-to-go they can read) cannot beat it are skipped, the rest
+            evaluated. The same cost-to-go bit for bit, fewer evaluations (docs/engine.md).
+            Spot-checked.
     x0, x_bounds, x_final, x_final_tol, terminal_weight, control_range: as ShiftProblem.
     explain: optional callable(stage, x_lo, x_hi) -> str with the physical reason of an
     infeasible stage.
@@ -239,7 +240,7 @@ def _check_promises(problem: Shift2Problem, k, U, V, W, P, T, samples: int = 16)
                     f"model gives {c0!r} at y = {yv[0]} and {c1!r} at y = {yv[-1]} (stage {st})")
         if problem.cost_lower_bound:
             j = int(rng.integers(U.size))
-            ua, ub = float(U[min(j, U.size - 1)]), float(U[min(j + 8, U.size - 1)])
+            ua, ub = float(U[j]), float(U[min(j + 8, U.size - 1)])
             for i in range(2):
                 lb = k.MODEL_COST_LB(st, F, i, y, ua, ub, v, W[st], P, T)
                 for uu in np.linspace(ua, ub, 5):

@@ -428,7 +428,7 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
         cnt = 0
         for c in range(nv):
             v = V[c]
-            for e in range(FL.shape[2]):
+            for e in range(FL.shape[2] if (flags or c == 0) else 0):   # (without flags: ones, once)
                 anyf = 0
                 for q in range(nsub):
                     f = FL[task, c, e, q] if flags else 1

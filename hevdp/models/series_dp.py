@@ -80,12 +80,19 @@ def soc_features(x, p, t, out):
 
 
 @njit(cache=True, inline="always")
-def _fuel_rate(pg, p, t):
-    """Fuel rate (l/s) at EGU power pg >= 0 (table lookup; P_FUEL_ZERO at exactly 0)."""
+def _power_table(pg, off, p, t):
+    """Linear interpolation at EGU power pg >= 0 in the table at offset off of t, on the fuel
+    table's power grid (P_FUEL_INV_DP, P_FUEL_N; clamped at its top)."""
     pos = min(pg * p[P_FUEL_INV_DP], p[P_FUEL_N] - 1.000001)
     m = np.uint64(pos)  # unsigned indices: no wraparound test, so the gathers vectorise
-    j = np.uint64(p[P_FUEL_OFF]) + m
-    fr = t[j] + (pos - m) * (t[j + 1] - t[j])
+    j = np.uint64(off) + m
+    return t[j] + (pos - m) * (t[j + 1] - t[j])
+
+
+@njit(cache=True, inline="always")
+def _fuel_rate(pg, p, t):
+    """Fuel rate (l/s) at EGU power pg >= 0 (table lookup; P_FUEL_ZERO at exactly 0)."""
+    fr = _power_table(pg, p[P_FUEL_OFF], p, t)
     return fr if pg > 0.0 else p[P_FUEL_ZERO]
 
 
@@ -104,10 +111,7 @@ def fuel_rate_floor_table(fuel_table) -> np.ndarray:
 def _fuel_rate_floor(pg, p, t):
     """A lower bound of ``_fuel_rate`` at every power >= pg >= 0 (``fuel_rate_floor_table``,
     at table offset P_FLB_OFF; the idle rate P_FUEL_ZERO counts when pg is 0)."""
-    pos = min(pg * p[P_FUEL_INV_DP], p[P_FUEL_N] - 1.000001)   # as in _fuel_rate
-    m = np.uint64(pos)
-    j = np.uint64(p[P_FLB_OFF]) + m
-    fr = t[j] + (pos - m) * (t[j + 1] - t[j])
+    fr = _power_table(pg, p[P_FLB_OFF], p, t)
     return fr if pg > 0.0 else min(fr, p[P_FUEL_ZERO])
 
 
