@@ -405,7 +405,7 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
       ranges (MODEL_URANGE) are evaluated.
     Same values as ``_stage`` (test): only transitions with an infinite value are left out. A
     kernel of its own: with both loops in one parallel body the node loop of this one did not
-    vectorise (4x slower per transition, BENCHMARKS.md).
+    vectorise (4x slower per transition, docs/dev/benchmarks-log-2026-12-13.md).
     Branch and bound (``prune``): step = PROBE evaluates every PROBE-th control only (the probe:
     an upper bound of each node's value in Jk); flags: only the sub-blocks flagged by
     ``_block_flags`` for the control's block (FL[task, c, (j - ja) // CB]), merged with Jk."""
