@@ -3,13 +3,16 @@ a valid range; unknown keys are errors."""
 
 from __future__ import annotations
 
+import re
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    # allow_inf_nan=False: no float field takes inf or NaN (YAML .inf / .nan); none of them needs
+    # it (an open limit is written null, e.g. solver.current_max_A), docs/reliability.md
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
 
 
 # --------------------------------------------------------------------------- vehicle
@@ -65,7 +68,7 @@ class BatteryConfig(_Strict):
     voltage_min_V: float = Field(270.3, gt=0, description="U_min terminal (Table 5.4), V")
     voltage_nominal_V: float = Field(360.0, gt=0, description="U_NOM (Table 5.4), V")
     voltage_max_V: float = Field(417.8, gt=0, description="U_max terminal = maximum OCV (Table 5.4), V")
-    mass_kg_ref: float = Field(130.0, gt=0, description="pack mass at reference_capacity_Ah (Table 5.4), kg")
+    mass_kg_ref: float = Field(130.0, gt=0, le=1e5, description="pack mass at reference_capacity_Ah (Table 5.4), kg")
     specific_heat_J_per_kgK: float = Field(650.0, gt=0, description="c_p (Table 5.4), J/(kg K)")
 
     @model_validator(mode="after")
@@ -82,7 +85,7 @@ class SupercapConfig(_Strict):
     voltage_max_V: float = Field(340.0, gt=0, le=2000, description="U_max, V")
     resistance_ohm_ref: float = Field(0.0245, gt=0, le=10, description="R_SC at reference_capacitance_F, ohm")
     max_current_A: float = Field(700.0, gt=0, le=1e4, description="I_DIS = I_CH, A")
-    mass_kg_ref: float = Field(384.0, gt=0, description="mass at reference_capacitance_F, kg")
+    mass_kg_ref: float = Field(384.0, gt=0, le=1e5, description="mass at reference_capacitance_F, kg")
     reference_capacitance_F: float = Field(51.0, gt=0, description="capacitance at which R and mass are given, F")
 
 
@@ -93,7 +96,7 @@ class EGUConfig(_Strict):
     idle_fuel_fraction: float = Field(0.0095, ge=0, le=0.5, description="idle fuel rate / full-load fuel rate")
     fuel_density_kg_per_L: float = Field(0.832, gt=0.5, le=1.2, description="diesel density, kg/l")
     fuel_lhv_MJ_per_kg: float = Field(42.8, gt=10, le=60, description="diesel lower heating value, MJ/kg")
-    mass_kg_ref: float = Field(440.0, gt=0, description="mass at reference_power_kW (Table 5.6), kg")
+    mass_kg_ref: float = Field(440.0, gt=0, le=1e5, description="mass at reference_power_kW (Table 5.6), kg")
     reference_power_kW: float = Field(200.0, gt=0, description="reference size of Table 5.6, kW")
 
 
@@ -150,8 +153,8 @@ class SolverConfig(_Strict):
     soc_step: float = Field(1e-3, gt=0, le=0.1, description="(initial) SOC grid spacing dSOC, -")
     current_step_A: float = Field(0.5, gt=0, le=100, description="battery-current grid spacing dI, A")
     current_step_C: float | None = Field(None, gt=0, le=1, description="dI as a C-rate (x capacity); overrides current_step_A")
-    current_min_A: float | None = Field(None, description="lowest battery current (charge), A; null = -C_CH * C")
-    current_max_A: float | None = Field(None, description="highest battery current (discharge), A; null = C_DIS * C")
+    current_min_A: float | None = Field(None, ge=-1e4, le=1e4, description="lowest battery current (charge), A; null = -C_CH * C")
+    current_max_A: float | None = Field(None, ge=-1e4, le=1e4, description="highest battery current (discharge), A; null = C_DIS * C")
     iterations: int = Field(5, ge=1, le=50, description="IDP passes (method idp)")
     reduction_factor: float = Field(0.5, gt=0, lt=1, description="IDP tube width reduction per pass")
     soc_final_tolerance: float = Field(2e-5, gt=0, le=0.1, description="hard band half-width of SOC_f")
@@ -291,6 +294,9 @@ class StudyConfig(_Strict):
         for v in [self.soc0, *self.soc0_values]:
             if not self.soc_min <= v <= self.soc_max:
                 raise ValueError(f"initial SOC {v} outside [soc_min, soc_max]")
+        if self.soc_final is not None and not self.soc_min <= self.soc_final <= self.soc_max:
+            raise ValueError(f"soc_final {self.soc_final:g} outside [soc_min, soc_max] = "
+                             f"[{self.soc_min:g}, {self.soc_max:g}]")
         return self
 
 
@@ -300,8 +306,11 @@ class OutputConfig(_Strict):
     trajectories: bool = Field(True, description="write per-case trajectories")
 
 
+NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$"
+
+
 class Scenario(_Strict):
-    name: str = Field(..., pattern=r"^[A-Za-z0-9_.-]+$", description="scenario name (output folder name)")
+    name: str = Field(..., max_length=100, description="scenario name (output folder name)")
     description: str = ""
     vehicle: VehicleConfig = VehicleConfig()
     cycle: CycleConfig = CycleConfig()
@@ -313,6 +322,15 @@ class Scenario(_Strict):
         default_factory=dict,
         description="dotted parameter path -> list of values; cases are the cartesian product",
     )
+
+    @field_validator("name")
+    @classmethod
+    def _folder_name(cls, v):
+        """The name is the default output folder results/<name>: one plain folder name."""
+        if not re.fullmatch(NAME_PATTERN, v) or ".." in v:
+            raise ValueError(f"{v!r} is not a valid name: use letters, digits, '_', '-' and '.', "
+                             f"starting with a letter, digit or '_' and without '..' (it names the output folder)")
+        return v
 
     @field_validator("sweep")
     @classmethod
