@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import reprlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,15 +30,119 @@ def dump_yaml(model: BaseModel) -> str:
     return yaml.safe_dump(model.model_dump(mode="json"), sort_keys=False, default_flow_style=None, width=100)
 
 
-def _read_yaml(path: Path) -> dict:
+# Limits of a scenario / vehicle YAML file (docs/reliability.md): a scenario is a few hundred
+# lines; these stop a small hostile file (an alias bomb) from exhausting memory and time.
+MAX_FILE_BYTES = 1_000_000     # file size
+MAX_NODES = 100_000            # values after alias expansion (each use of an alias counts in full)
+MAX_ECHO_CHARS = 80            # an input value echoed in an error message is cut to this
+MAX_ERROR_LINES = 20           # validation errors listed per message
+
+
+class _LimitError(Exception):
+    """A file beyond the limits above (caught in ``_read_yaml`` and given the file name)."""
+
+
+def _check_expansion(root: yaml.Node | None) -> None:
+    """Refuse a node graph that expands to more than MAX_NODES values or refers to itself.
+
+    Sizes are memoised per node, so the check is linear in the size of the file, not of the
+    expansion."""
+    size: dict[int, int] = {}
+    active: set[int] = set()
+
+    def count(node: yaml.Node) -> int:
+        key = id(node)
+        if key in size:
+            return size[key]
+        if key in active:
+            raise _LimitError(f"line {node.start_mark.line + 1}: a recursive alias (a value that contains itself)")
+        active.add(key)
+        if isinstance(node, yaml.SequenceNode):
+            n = 1 + sum(count(c) for c in node.value)
+        elif isinstance(node, yaml.MappingNode):
+            n = 1 + sum(count(k) + count(v) for k, v in node.value)
+        else:
+            n = 1
+        active.discard(key)
+        if n > MAX_NODES:
+            raise _LimitError(f"aliases expand this file to more than {MAX_NODES} values "
+                              f"(limit of a scenario file; an alias bomb?)")
+        size[key] = n
+        return n
+
+    if root is not None:
+        count(root)
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys and alias expansions beyond MAX_NODES."""
+
+    def compose_document(self):
+        node = super().compose_document()
+        _check_expansion(node)
+        return node
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen: dict = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":  # '<<' merges may be overridden
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                line = key_node.start_mark.line + 1
+                try:
+                    first = seen.get(key)
+                except TypeError:  # an unhashable key: the base class reports it
+                    continue
+                if first is not None:
+                    raise _LimitError(f"duplicate key {_short(key)!r} at line {first} and line {line} "
+                                      f"(the first would be dropped silently)")
+                seen[key] = line
+        return super().construct_mapping(node, deep)
+
+
+def _short(text: Any, limit: int = MAX_ECHO_CHARS) -> str:
+    """``str(text)`` cut to ``limit`` characters (echoed input must not flood the terminal).
+    Only the first characters of a huge value's text are built."""
+    text = _repr(text) if isinstance(text, (list, dict, tuple)) else str(text)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
+
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = MAX_ECHO_CHARS
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict = 3, 6, 6
+_repr = _REPR.repr
+
+
+def _read_yaml(path: Path, what: str = "") -> dict:
+    """The mapping of a YAML file. ``what`` (e.g. "vehicle.base: ") prefixes the file errors."""
+    if path.is_dir():
+        raise ConfigError(f"{what}{path}: is a folder, not a file")
     if not path.is_file():
-        raise ConfigError(f"{path}: file not found")
+        raise ConfigError(f"{what}{path}: file not found")
     try:
-        data = yaml.safe_load(path.read_text())
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ConfigError(f"{what}{path}: {size} bytes, larger than the {MAX_FILE_BYTES} bytes a "
+                              f"scenario file may have")
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{what}{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{what}{path}: not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset "
+                          f"{exc.start}); save it as UTF-8") from None
+    try:
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    except _LimitError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise ConfigError(f"{path}: {where}not valid YAML ({getattr(exc, 'problem', exc)})") from None
+        raise ConfigError(f"{path}: {where}not valid YAML ({_short(getattr(exc, 'problem', exc), 200)})") from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -91,8 +196,10 @@ def _resolve_vehicle(raw: dict, scenario_path: Path) -> dict:
     base = veh.get("base")
     if base is None:
         return raw
+    if not isinstance(base, str) or not base.strip():
+        raise ConfigError(f"{scenario_path}: vehicle.base: expected the path of a vehicle file, got {_short(repr(base))}")
     base_path = (scenario_path.parent / base).resolve()
-    base_data = _read_yaml(base_path)
+    base_data = _read_yaml(base_path, what=f"{scenario_path}: vehicle.base: ")
     _validate(VehicleConfig, base_data, base_path, prefix="")
     merged = deep_merge(base_data, {k: v for k, v in veh.items() if k != "base"})
     out = dict(raw)
@@ -117,7 +224,7 @@ def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
 
 
 def _num(v) -> str:
-    return f"{v:g}" if isinstance(v, (int, float)) else str(v)
+    return f"{v:g}" if isinstance(v, (int, float)) else _short(v)
 
 
 _MESSAGES = {
@@ -130,7 +237,8 @@ _MESSAGES = {
 
 def format_validation_error(exc: ValidationError, model: type[BaseModel], origin: Path | str, prefix: str = "") -> str:
     lines = []
-    for err in exc.errors():
+    errors = exc.errors()
+    for err in errors[:MAX_ERROR_LINES]:
         loc = tuple(err["loc"])
         dotted = prefix + ".".join(str(p) for p in loc) if loc else (prefix.rstrip(".") or "(top level)")
         etype = err["type"]
@@ -143,13 +251,17 @@ def format_validation_error(exc: ValidationError, model: type[BaseModel], origin
                 msg += f"; allowed: {', '.join(allowed)}"
         elif etype in _MESSAGES:
             msg = f"{_MESSAGES[etype](ctx)}, got {_num(err['input'])}"
+        elif etype == "finite_number":
+            msg = f"must be a finite number, got {_num(err['input'])}"
         elif etype == "missing":
             msg = "required key is missing"
         elif etype == "value_error":
             msg = str(ctx.get("error", err["msg"]))
         else:
-            msg = f"{err['msg'][0].lower()}{err['msg'][1:]}, got {err.get('input')!r}"
+            msg = f"{err['msg'][0].lower()}{err['msg'][1:]}, got {_short(_repr(err.get('input')))}"
         lines.append(f"{origin}: {dotted}: {msg}")
+    if len(errors) > MAX_ERROR_LINES:
+        lines.append(f"{origin}: ... and {len(errors) - MAX_ERROR_LINES} more errors")
     return "\n".join(lines)
 
 
