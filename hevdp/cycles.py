@@ -33,8 +33,13 @@ KMH_PER_MPS = 3.6
 MPS_PER_MPH = 0.44704  # exact: 1609.344 m / 3600 s
 IDLE_SPEED_KMH = 0.1  # a sample counts as idle below this speed
 GRADE_LIMIT_PERCENT = 30.0
+# Plausibility limits of a road vehicle's trace (docs/reliability.md): no road vehicle the model
+# describes drives faster than 300 km/h (also the upper bound of vehicle.body.max_speed_kmh), and
+# tyre-road friction (mu <= ~1 on dry asphalt) bounds traction and braking to about 1 g.
+SPEED_LIMIT_KMH = 300.0
+ACCEL_LIMIT_MPS2 = 10.0
 TIME_TOL_S = 1e-6  # samples closer than this to the uniform grid count as on it
-NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]+")
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*")  # no leading '-': not an option
 
 TIME_COLUMN = "time_s"
 GRADE_COLUMN = "grade_percent"
@@ -292,8 +297,9 @@ def _read_mat(path: Path) -> _Samples:
 # ----------------------------------------------------------------------------- validation
 
 def _validate(s: _Samples, path: Path) -> None:
-    """Raise CycleError for non-finite values, too few samples, negative speed, time that is not
-    strictly increasing or grade outside ±GRADE_LIMIT_PERCENT."""
+    """Raise CycleError for non-finite values, too few samples, negative speed, speed above
+    SPEED_LIMIT_KMH, time that is not strictly increasing, acceleration or deceleration above
+    ACCEL_LIMIT_MPS2 or grade outside ±GRADE_LIMIT_PERCENT."""
     if s.time.size == 0:
         raise CycleError(f"{path}: no data rows")
     arrays = [(s.time, s.columns[0]), (s.speed, s.columns[1])]
@@ -308,11 +314,24 @@ def _validate(s: _Samples, path: Path) -> None:
         i = negative[0]
         raise CycleError(f"{path}: {s.where[i]}: speed is negative "
                          f"({s.speed[i]:g} {s.speed_unit})")
+    fast = np.flatnonzero(s.speed * s.mps_per_unit * KMH_PER_MPS > SPEED_LIMIT_KMH)
+    if fast.size:
+        i = fast[0]
+        raise CycleError(f"{path}: {s.where[i]}: speed {s.speed[i]:g} {s.speed_unit} is above "
+                         f"{SPEED_LIMIT_KMH:g} km/h, the plausibility limit of a road vehicle")
     steps = np.flatnonzero(np.diff(s.time) <= 0)
     if steps.size:
         i = steps[0] + 1
         raise CycleError(f"{path}: time is not increasing at {s.where[i]} "
                          f"(t={float(s.time[i])} after t={float(s.time[i - 1])})")
+    accel = np.diff(s.speed * s.mps_per_unit) / np.diff(s.time)
+    steep = np.flatnonzero(np.abs(accel) > ACCEL_LIMIT_MPS2)
+    if steep.size:
+        i = steep[0] + 1
+        what = "acceleration" if accel[i - 1] > 0 else "deceleration"
+        raise CycleError(f"{path}: {s.where[i]}: {what} {abs(accel[i - 1]):.3g} m/s^2 from the previous "
+                         f"sample is above {ACCEL_LIMIT_MPS2:g} m/s^2 (about 1 g, the tyre-road friction "
+                         f"limit of a road vehicle)")
     if s.grade is not None:
         steep = np.flatnonzero(np.abs(s.grade) > GRADE_LIMIT_PERCENT)
         if steep.size:

@@ -127,11 +127,11 @@ def test_plain_csv_units_and_extra_columns(tmp_path, column, factor):
     """Any one speed column is converted to m/s; unknown columns are ignored; time is shifted
     to start at 0 s."""
     path = write(tmp_path / "c.csv", f"note,time_s,{column},grade_percent\n"
-                                     "a,10,0,1.5\nb,11,20,-2\nc,12,0,0\n")
+                                     "a,10,0,1.5\nb,11,5,-2\nc,12,0,0\n")
     cycle = read_cycle_file(path, name="route")
     assert cycle.name == "route"
     assert cycle.time_s.tolist() == [0, 1, 2]
-    assert cycle.speed_mps.tolist() == pytest.approx([0, 20 * factor, 0])
+    assert cycle.speed_mps.tolist() == pytest.approx([0, 5 * factor, 0])
     assert cycle.grade_percent.tolist() == [1.5, -2, 0]
 
 
