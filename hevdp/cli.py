@@ -24,8 +24,9 @@ plot_app = typer.Typer(no_args_is_help=True, help="Figures that do not need a DP
 app.add_typer(cycles_app, name="cycles")
 app.add_typer(plot_app, name="plot")
 
-err = Console(stderr=True)
-out = Console()
+# emoji=False: user text (file content, names, values) is echoed as is, ':x:' stays ':x:'
+err = Console(stderr=True, emoji=False)
+out = Console(emoji=False)
 
 SetOpt = typer.Option(None, "--set", help="override a scenario value: dotted.key=value (repeatable)")
 
