@@ -44,9 +44,9 @@ def test_expand_stable_ids(sweep_scenario):
     assert [c.case_id for c in a] == [c.case_id for c in b]
     assert len({c.case_id for c in a}) == 4
     assert {c.assignments["objective.beta"] for c in a} == {0.0, 0.5}
-    # a change of anything that defines a case changes its fingerprint, not its id
+    # a change of anything that defines a case changes its id and its fingerprint
     c = expand(load_scenario(sweep_scenario, ["solver.current_step_A=10"]))
-    assert [x.case_id for x in c] == [x.case_id for x in a]
+    assert all(x.case_id != y.case_id for x, y in zip(a, c))
     assert all(x.fingerprint != y.fingerprint for x, y in zip(a, c))
 
 

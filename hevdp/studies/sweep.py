@@ -2,22 +2,28 @@
 finished case at once (atomic), resume what is already done.
 
 A case is the scenario with a set of dotted assignments (the cartesian product of the
-``sweep:`` block, plus one value per listed cycle). Its id is a hash of the assignments, so it
-is stable across runs; its *fingerprint* is a hash of the whole resolved case scenario and the
-hevdp version, so a rerun skips a case only when nothing that defines it has changed.
+``sweep:`` block, plus one value per listed cycle). Its id is a hash of the resolved case
+scenario without its cosmetic fields (``case_key``), so two cases that differ in anything that
+defines them never share an id; its *fingerprint* adds the digests of the input files it reads,
+of the package's source code and data, and the hevdp version, so a rerun skips a case only when
+nothing that defines its result has changed and every file of it is readable (``_done``).
 
 Layout under the output folder::
 
+    scenario.yaml                  the scenario the folder belongs to (hevdp.io.outdir)
     rows/case=<id>.parquet         one summary row per finished case (metadata: fingerprint)
     cases/case=<id>/part.parquet   the case's trajectory (partitioned dataset)
-    summary.parquet                all rows, rewritten after every finished case
+    summary.parquet                the rows of every finished case of the scenario, rewritten
+                                   after every finished case
 """
 
 from __future__ import annotations
 
 import hashlib
 import itertools
+import functools
 import json
+import math
 import multiprocessing as mp
 import os
 import traceback
@@ -26,13 +32,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
 from .. import __version__
 from ..config.loader import LoadedScenario, apply_overrides, dump_yaml
 from ..config.schema import Scenario
-from ..errors import InfeasibleError
+from ..errors import InfeasibleError, InputError
 from ..io.parquet import read_metadata, write_parquet
 from .common import resolve_cycles
 
@@ -53,8 +60,48 @@ def _hash(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
 
 
+# Fields that do not change a result: the names and descriptions, where outputs go and which
+# figures are drawn. Everything else of the resolved scenario defines it.
+COSMETIC = {"name": True, "description": True, "output": True, "vehicle": {"name", "description"}}
+
+
+def scenario_key(sc: Scenario) -> str:
+    """What makes two scenarios "the same" for an output folder: the resolved scenario (its
+    sweep block included) without the cosmetic fields. A ``--cycle`` restriction is not part of
+    the scenario, so running more of its cycles into the folder keeps the key."""
+    return _hash(sc.model_dump(mode="json", exclude=COSMETIC))[:16]
+
+
+def case_key(sc: Scenario) -> dict:
+    """The resolved case scenario without cosmetic fields and without its (expanded) sweep."""
+    return sc.model_dump(mode="json", exclude=COSMETIC | {"sweep": True})
+
+
 def _file_digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def source_digest(root: Path | None = None) -> str:
+    """Digest of the package's source code and data: every file under ``hevdp/`` (``*.py``,
+    tables, templates), without caches and compiled files. An edited engine, model or table
+    changes every fingerprint, so stale rows are redone. The package's own digest is computed
+    once per process; ``root`` digests another tree."""
+    return _package_digest() if root is None else _tree_digest(Path(root))
+
+
+@functools.lru_cache(maxsize=1)
+def _package_digest() -> str:
+    return _tree_digest(Path(__file__).resolve().parents[1])
+
+
+def _tree_digest(root: Path) -> str:
+    h = hashlib.sha256()
+    for f in sorted(p for p in root.rglob("*") if p.is_file()):
+        rel = f.relative_to(root)
+        if "__pycache__" in rel.parts or f.suffix in {".pyc", ".pyo", ".nbi", ".nbc"} or rel.name.startswith("."):
+            continue
+        h.update(str(rel.as_posix()).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
 
 
 def _inputs_digest(sc: Scenario, base_dir: Path) -> dict:
@@ -71,10 +118,9 @@ def _inputs_digest(sc: Scenario, base_dir: Path) -> dict:
 
 
 def fingerprint(sc: Scenario, base_dir: Path) -> str:
-    """What defines a case's result: the resolved scenario without its cosmetic fields
-    (name, description, output), the input files and the hevdp version."""
-    resolved = sc.model_dump(mode="json", exclude={"name", "description", "output", "sweep"})
-    return _hash([resolved, _inputs_digest(sc, base_dir), __version__])[:16]
+    """What defines a case's result: the resolved case scenario without its cosmetic fields,
+    the input files, the package's source (``source_digest``) and the hevdp version."""
+    return _hash([case_key(sc), _inputs_digest(sc, base_dir), source_digest(), __version__])[:16]
 
 
 def expand(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_names: list[str] | None = None) -> list[Case]:
@@ -94,18 +140,62 @@ def expand(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_names
     for combo in itertools.product(*axes.values()):
         assign = dict(zip(axes.keys(), combo))
         case_sc = apply_overrides(base, assign, origin=f"{ls.path}: sweep case {assign}")
-        cases.append(Case(_hash(assign)[:12], assign, case_sc, fingerprint(case_sc, ls.base_dir)))
+        cases.append(Case(_hash(case_key(case_sc))[:12], assign, case_sc, fingerprint(case_sc, ls.base_dir)))
     return cases
 
 
+_VERIFIED: dict[tuple, bool] = {}  # (file, mtime, size, fingerprint) -> verified readable
+
+
+def _verified(path: Path, fp: str) -> bool:
+    """Whether ``path`` is a whole, readable parquet file written for fingerprint ``fp``
+    (memoised on the file's mtime and size: collect() runs after every finished case)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return False
+    key = (str(path), st.st_mtime_ns, st.st_size, fp)
+    if key not in _VERIFIED:
+        try:
+            ok = read_metadata(path).get("extra", {}).get("fingerprint") == fp
+            ok = ok and pq.read_table(path).num_rows >= 0
+        except Exception:  # a damaged, truncated or foreign file is redone
+            ok = False
+        _VERIFIED[key] = ok
+    return _VERIFIED[key]
+
+
 def _done(out: Path, case: Case) -> bool:
-    p = out / "rows" / f"case={case.case_id}.parquet"
-    if not p.exists():
+    """A finished case: its row and (when it has one) its trajectory are readable whole and
+    carry the case's fingerprint. Anything missing, damaged or stale redoes the case."""
+    row = out / "rows" / f"case={case.case_id}.parquet"
+    if not _verified(row, case.fingerprint):
         return False
     try:
-        return read_metadata(p).get("extra", {}).get("fingerprint") == case.fingerprint
-    except Exception:  # a damaged file is redone
+        has_traj = read_metadata(row).get("extra", {}).get("trajectory", True)
+    except Exception:
         return False
+    part = out / "cases" / f"case={case.case_id}" / "part.parquet"
+    return not has_traj or _verified(part, case.fingerprint)
+
+
+# Summary columns that are physical results whenever a row is feasible (other NaNs of a row can
+# mean "none", e.g. m_cont_Nm of a motor that fails S1 at any size).
+PHYSICAL_ROW = ("fuel_L", "fuel_L_per_100km", "soc_final", "cost_objective")
+
+
+def check_finite(case: Case, row: dict, traj: "pd.DataFrame | None") -> None:
+    """A result with NaN or inf in a physical column is an error, never a success: every
+    numeric column of the trajectory, and PHYSICAL_ROW of a feasible summary row."""
+    bad = []
+    if traj is not None:
+        num = traj.select_dtypes("number")
+        bad += [f"{c} (trajectory)" for c in num.columns if not np.isfinite(num[c].to_numpy(dtype=float)).all()]
+    if row.get("feasible", True) is not False:
+        bad += [k for k in PHYSICAL_ROW if isinstance(row.get(k), float) and not math.isfinite(row[k])]
+    if bad:
+        raise InputError(f"the result has NaN or infinite values in {', '.join(bad[:8])}: the inputs give no "
+                         f"physical answer (check the values of this case: {case.label})")
 
 
 CaseFn = Callable[[Case, Path], tuple[dict, "pd.DataFrame | None"]]
@@ -117,23 +207,44 @@ def _run_one(fn: CaseFn, case: Case, base_dir: str, out: str, threads: int):
         import numba
         numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
         row, traj = fn(case, Path(base_dir))
+        check_finite(case, row, traj)
         row = {"case_id": case.case_id, **{f"param.{k}": v for k, v in case.assignments.items()}, **row}
         yaml_text = dump_yaml(case.scenario)
-        extra = {"fingerprint": case.fingerprint, "case_id": case.case_id, "assignments": case.assignments}
+        extra = {"fingerprint": case.fingerprint, "case_id": case.case_id, "assignments": case.assignments,
+                 "trajectory": traj is not None}
         if traj is not None:
             write_parquet(traj, Path(out) / "cases" / f"case={case.case_id}" / "part.parquet", yaml_text, extra)
         write_parquet(pd.DataFrame([row]), Path(out) / "rows" / f"case={case.case_id}.parquet", yaml_text, extra)
         return case.case_id, row, None
     except Exception as exc:  # reported with the case's parameters, the others go on
-        from ..errors import InputError
         msg = str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
         return case.case_id, None, msg
 
 
+_ALL_CASES: dict[int, tuple[LoadedScenario, list[Case]]] = {}
+
+
+def _all_cases(ls: LoadedScenario, cases: list[Case]) -> list[Case]:
+    """Every case of the scenario (all its cycles, not only a --cycle restriction), in the
+    scenario's order; the given ones where the full expansion is not possible."""
+    if id(ls) not in _ALL_CASES:
+        from .common import resolve_cycles
+        try:
+            full = expand(ls, None, resolve_cycles(ls.scenario, None, lambda m: None))
+        except InputError:  # e.g. another cycle of the scenario missing: the given cases only
+            full = []
+        _ALL_CASES.clear()
+        _ALL_CASES[id(ls)] = (ls, full)
+    full = _ALL_CASES[id(ls)][1]
+    ids = {c.case_id for c in full}
+    return full + [c for c in cases if c.case_id not in ids]
+
+
 def collect(out: Path, cases: list[Case], ls: LoadedScenario) -> pd.DataFrame:
-    """summary.parquet from the rows of the given cases that are done (in case order)."""
+    """summary.parquet from the rows of every finished case of the scenario (in case order):
+    the folder holds one scenario, so cases of its other cycles run earlier stay in."""
     frames = []
-    for c in cases:
+    for c in _all_cases(ls, cases):
         if _done(out, c):  # rows of an older configuration of the case stay out
             frames.append(pq.read_table(out / "rows" / f"case={c.case_id}.parquet").to_pandas())
     df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
