@@ -68,14 +68,16 @@ def run(
     sets: Optional[List[str]] = SetOpt,
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="worker processes (default: cores)"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
+    force: bool = typer.Option(False, "--force", help="replace an output folder of another scenario (atomically)"),
 ):
     """Run a scenario's study and write summary.parquet, cases/ and plots/."""
     ls = _load(config, sets)
     dest = _out_dir(ls, out_dir)
     warn = (lambda m: None) if quiet else (lambda m: err.print(f"[yellow]warning:[/] {escape(m)}"))
+    from .io.outdir import prepare_output
     from .studies import registry
-    with _progress(quiet) as progress:
-        summary = registry.run_study(ls, dest, cycle or None, progress, warn, jobs=jobs)
+    with prepare_output(dest, ls.scenario, ls.to_yaml(), force) as work, _progress(quiet) as progress:
+        summary = registry.run_study(ls, work, cycle or None, progress, warn, jobs=jobs)
     answer = dest / "answer.md"
     if answer.exists() and not quiet:
         out.print(answer.read_text(), markup=False, highlight=False)
@@ -158,7 +160,9 @@ def plot_models(
     sets: Optional[List[str]] = SetOpt,
 ):
     """Component figures: motor efficiency map, OCV, PE and EGU efficiency."""
+    from .io.outdir import writable_dir
     from .plots.models import plot_all
+    writable_dir(out_dir)
     for p in plot_all(_bus_for(config, sets), out_dir):
         err.print(f"wrote {p}")
 

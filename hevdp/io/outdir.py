@@ -1,0 +1,128 @@
+"""The output-folder rule (docs/reliability.md, "Inputs and outputs"): one folder holds the
+results of one scenario, checked before any solving.
+
+"The same scenario" is the resolved scenario (vehicle, cycles, objective, solver, study and the
+sweep block) without its cosmetic fields (names, descriptions, ``output``): its key is
+``hevdp.studies.sweep.scenario_key``. A ``--cycle`` restriction is not part of the scenario, so
+more cycles of it can be run into the folder, and an interrupted run resumes there. The key is
+kept in ``<folder>/scenario.yaml``; a folder written before that file existed is recognised by
+the scenario in its ``summary.parquet``.
+
+``prepare_output`` refuses (``InputError``, exit 2) a path that is a file, a folder that cannot
+be written, a non-empty folder of a different scenario and a non-empty folder that is not an
+hevdp output folder. With ``force`` such a folder is replaced atomically: the run writes into a
+hidden staging folder beside it, which takes the folder's place once the run has written its
+summary.parquet; a run that ends without one (every case failed, bad input, interrupted
+before the first case) leaves the old folder untouched.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+import yaml
+
+from ..errors import InputError
+from .text import write_text_atomic
+
+MARKER = "scenario.yaml"
+_KEY_PREFIX = "# hevdp output folder of one scenario (docs/reliability.md); key "
+
+
+def writable_dir(path: Path, what: str = "--out") -> Path:
+    """Refuse (InputError) a path that is a file, or a folder (or its nearest existing parent)
+    that cannot be written. Creates nothing."""
+    path = Path(path)
+    probe = path
+    while not probe.exists():
+        if probe.is_symlink():
+            raise InputError(f"{what} {path}: {probe} is a broken symbolic link")
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        which = "" if probe == path else f" ({probe} is a file)"
+        raise InputError(f"{what} {path}: not a folder{which}; choose a folder for the outputs")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(f"{what} {path}: {probe} is not writable")
+    return path
+
+
+def _marker_text(key: str, scenario_yaml: str) -> str:
+    return f"{_KEY_PREFIX}{key}\n{scenario_yaml}"
+
+
+def folder_key(folder: Path) -> str | None:
+    """The scenario key of an output folder: from scenario.yaml, else (a folder of an older
+    hevdp) from the scenario stored in its summary.parquet; None when neither is readable."""
+    from ..studies.sweep import scenario_key
+    marker = folder / MARKER
+    try:
+        first = marker.read_text(encoding="utf-8").split("\n", 1)[0]
+        if first.startswith(_KEY_PREFIX):
+            return first[len(_KEY_PREFIX):].strip()
+    except (OSError, UnicodeDecodeError):
+        pass
+    try:
+        from ..config.schema import Scenario
+        from .parquet import read_metadata
+        text = read_metadata(folder / "summary.parquet")["scenario"]
+        return scenario_key(Scenario.model_validate(yaml.safe_load(text)))
+    except Exception:  # no summary, or one this version cannot read: not recognised
+        return None
+
+
+def _is_empty(folder: Path) -> bool:
+    return not any(folder.iterdir())
+
+
+def check_output(dest: Path, scenario, force: bool = False) -> bool:
+    """Check ``dest`` for a run of ``scenario`` before any work. Returns True when the folder
+    must be replaced (``force`` and a non-empty folder of another or unknown scenario)."""
+    from ..studies.sweep import scenario_key
+    dest = writable_dir(dest)
+    if not dest.exists() or _is_empty(dest):
+        return False
+    key = folder_key(dest)
+    if key == scenario_key(scenario):
+        return False
+    if force:
+        return True
+    if key is None:
+        raise InputError(f"--out {dest}: not empty and not an hevdp output folder (no {MARKER}); "
+                         f"choose a new or empty folder, or pass --force to replace its contents")
+    raise InputError(f"--out {dest}: holds the results of a different scenario (the folder keeps one "
+                     f"scenario; see {dest / MARKER}); choose another --out, or pass --force to replace it")
+
+
+@contextmanager
+def prepare_output(dest: Path, scenario, scenario_yaml: str, force: bool = False) -> Iterator[Path]:
+    """The folder a run writes into (see the module docstring): ``dest`` itself, or a staging
+    folder that replaces ``dest`` when the run has written its summary.parquet."""
+    from ..studies.sweep import scenario_key
+    dest = Path(dest)
+    replace = check_output(dest, scenario, force)
+    marker = _marker_text(scenario_key(scenario), scenario_yaml)
+    if not replace:
+        dest.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(dest / MARKER, marker)
+        yield dest
+        return
+    stage = dest.parent / f".{dest.name}.new-{os.getpid()}"
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir(parents=True)
+    write_text_atomic(stage / MARKER, marker)
+    try:
+        yield stage
+    finally:
+        if (stage / "summary.parquet").is_file():
+            old = dest.parent / f".{dest.name}.old-{os.getpid()}"
+            os.replace(dest, old)   # two renames: the folder is the old or the new one
+            os.replace(stage, dest)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            shutil.rmtree(stage, ignore_errors=True)
