@@ -218,6 +218,15 @@ def _diagnose(problem: ShiftProblem, k, stage: int, from_start: bool = False) ->
     if empty >= 0:
         return _infeasible(problem, empty, "no admissible control from any reachable state",
                            LO[empty], HI[empty])
+    N = problem.n_stages
+    if problem.x_final is not None and problem.terminal_weight is None and (
+            problem.x_final + problem.x_final_tol < LO[N] or problem.x_final - problem.x_final_tol > HI[N]):
+        return _infeasible(
+            problem, N,
+            f"the final state {problem.x_final} ± {problem.x_final_tol} lies outside the states "
+            f"reachable from x0 = {problem.x0}, {LO[N]:.6g}..{HI[N]:.6g} at the last stage",
+            LO[N], HI[N],
+        )
     if from_start:
         return _infeasible(
             problem, stage,

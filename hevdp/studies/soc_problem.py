@@ -85,7 +85,7 @@ def build_soc_problem(
                                   surplus_W)
 
     def explain(k: int, soc_lo: float, soc_hi: float) -> str:
-        return explain_stage(bus, demand, k, dt_s, soc_lo, soc_hi)
+        return explain_stage(bus, demand, k, dt_s, soc_lo, soc_hi, soc_final)
 
     return ShiftProblem(
         functions=sd.FUNCTIONS, controls=U, shift=S, exo=W, params=P, tables=T,
@@ -116,10 +116,15 @@ def admissible_control_range(U: np.ndarray, W: np.ndarray, R: float, uoc_min: fl
 
 
 def explain_stage(bus: SeriesBus, demand: TractionDemand, k: int, dt_s: float,
-                  soc_lo: float = 0.0, soc_hi: float = 1.0) -> str:
-    """Physical reason why stage k cannot be served from a SOC in [soc_lo, soc_hi]."""
+                  soc_lo: float = 0.0, soc_hi: float = 1.0, soc_final: float | None = None) -> str:
+    """Physical reason why stage k cannot be served from a SOC in [soc_lo, soc_hi]; at the end
+    of the cycle (k = N) why the final SOC is out of reach."""
     if k >= demand.wheel_power_W.size:
-        return "the final state of charge cannot be reached"
+        target = "" if soc_final is None else f" {soc_final:g}"
+        return (f"the final state of charge{target} cannot be reached in the cycle's "
+                f"{demand.wheel_power_W.size * dt_s:g} s: the reachable SOC at the end is {soc_lo:.3f}..{soc_hi:.3f} "
+                f"(the battery current limits, the EGU power and the power demand bound how "
+                f"fast the SOC can change)")
     if demand.infeasible[k]:
         return demand.reason[k]
     b, e = bus.battery, bus.egu
