@@ -182,6 +182,8 @@ def table(
     if number not in runs:
         raise InputError(f"table {number}: available are {', '.join(runs)}")
     ls = _load(config, sets)
+    from .io.outdir import writable_dir
+    writable_dir(out_dir)
     with _progress(quiet) as progress:
         path = runs[number](ls, out_dir, cycle or None, progress)
     err.print(f"wrote {path}")

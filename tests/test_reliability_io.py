@@ -130,6 +130,14 @@ def test_small_bomb_echo_is_truncated(tmp_path):
     assert len(r.stderr) < 2000 and max(len(line) for line in r.stderr.splitlines()) < 300, r.stderr
 
 
+def test_set_value_bomb_and_duplicate_rejected():
+    levels = ["&a [1,1,1,1,1,1,1,1,1,1]"] + [f"&{b} [{','.join(['*' + a] * 10)}]" for a, b in zip("abcd", "bcde")]
+    with pytest.raises(ConfigError, match="alias"):
+        load_scenario(ROOT / "configs" / "reference.yaml", [f"sweep.objective.beta=[{', '.join(levels)}]"])
+    with pytest.raises(ConfigError, match="duplicate key 'iterations'"):
+        load_scenario(ROOT / "configs" / "reference.yaml", ["solver={iterations: 2, iterations: 3}"])
+
+
 def test_recursive_alias_rejected(tmp_path):
     p = write(tmp_path / "rec.yaml", "name: x\nsweep: &s {a: *s}\n")
     with pytest.raises(ConfigError, match="rec.yaml.*alias"):
@@ -189,6 +197,15 @@ def test_out_not_writable_refused(tmp_path, cycles120):
     d.chmod(0o500)
     r = hevdp("run", str(scenario(tmp_path, cycles120[:1])), "--out", str(d / "x"), "--quiet")
     assert r.returncode == 2 and "not writable" in r.stderr
+
+
+def test_unwritable_folder_message(tmp_path, monkeypatch):
+    """The same check as test_out_not_writable_refused where tests run as root."""
+    from hevdp.errors import InputError
+    from hevdp.io import outdir
+    monkeypatch.setattr(outdir.os, "access", lambda path, mode: False)
+    with pytest.raises(InputError, match=r"--out .*x: .* is not writable"):
+        outdir.writable_dir(tmp_path / "x")
 
 
 def test_plot_models_out_file(tmp_path):

@@ -65,8 +65,8 @@ def _check_expansion(root: yaml.Node | None) -> None:
             n = 1
         active.discard(key)
         if n > MAX_NODES:
-            raise _LimitError(f"aliases expand this file to more than {MAX_NODES} values "
-                              f"(limit of a scenario file; an alias bomb?)")
+            raise _LimitError(f"aliases expand this to more than {MAX_NODES} values "
+                              f"(the limit of a scenario; an alias bomb?)")
         size[key] = n
         return n
 
@@ -89,15 +89,16 @@ class _Loader(yaml.SafeLoader):
                 if key_node.tag == "tag:yaml.org,2002:merge":  # '<<' merges may be overridden
                     continue
                 key = self.construct_object(key_node, deep=True)
-                line = key_node.start_mark.line + 1
+                mark = key_node.start_mark
                 try:
                     first = seen.get(key)
                 except TypeError:  # an unhashable key: the base class reports it
                     continue
                 if first is not None:
-                    raise _LimitError(f"duplicate key {_short(key)!r} at line {first} and line {line} "
-                                      f"(the first would be dropped silently)")
-                seen[key] = line
+                    where = (f"line {first.line + 1} and line {mark.line + 1}" if first.line != mark.line else
+                             f"line {mark.line + 1}, columns {first.column + 1} and {mark.column + 1}")
+                    raise _LimitError(f"duplicate key {_short(key)!r} at {where} (the first would be dropped silently)")
+                seen[key] = mark
         return super().construct_mapping(node, deep)
 
 
@@ -169,7 +170,9 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     if not parts:
         raise ConfigError(f"--set {text}: empty key")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
+        value = yaml.load(raw, Loader=_Loader) if raw.strip() else ""  # noqa: S506 - a SafeLoader subclass
+    except _LimitError as exc:
+        raise ConfigError(f"--set {_short(text)}: {exc}") from None
     except yaml.YAMLError:
         value = raw
     return parts, value
