@@ -210,6 +210,18 @@ def solve(problem: ShiftProblem, grids: StageGrids) -> ShiftSolution:
     )
 
 
+def final_out_of_reach(problem, LO: np.ndarray, HI: np.ndarray) -> str | None:
+    """Why a hard final band cannot be met when it lies outside the states reachable at the
+    last stage (LO[N]..HI[N] of ``reach_forward``); None when it does not."""
+    if problem.x_final is None or problem.terminal_weight is not None:
+        return None
+    lo, hi = problem.x_final - problem.x_final_tol, problem.x_final + problem.x_final_tol
+    if LO[-1] <= hi and lo <= HI[-1]:
+        return None
+    return (f"the final state {problem.x_final} ± {problem.x_final_tol} lies outside the states reachable "
+            f"from x0 = {problem.x0}, {LO[-1]:.6g}..{HI[-1]:.6g} at the last stage")
+
+
 def _diagnose(problem: ShiftProblem, k, stage: int, from_start: bool = False) -> InfeasibleError:
     """Turn a failing stage into the first stage from which the problem is infeasible."""
     S, U, W, P, T = _arrays(problem)
@@ -218,15 +230,9 @@ def _diagnose(problem: ShiftProblem, k, stage: int, from_start: bool = False) ->
     if empty >= 0:
         return _infeasible(problem, empty, "no admissible control from any reachable state",
                            LO[empty], HI[empty])
-    N = problem.n_stages
-    if problem.x_final is not None and problem.terminal_weight is None and (
-            problem.x_final + problem.x_final_tol < LO[N] or problem.x_final - problem.x_final_tol > HI[N]):
-        return _infeasible(
-            problem, N,
-            f"the final state {problem.x_final} ± {problem.x_final_tol} lies outside the states "
-            f"reachable from x0 = {problem.x0}, {LO[N]:.6g}..{HI[N]:.6g} at the last stage",
-            LO[N], HI[N],
-        )
+    what = final_out_of_reach(problem, LO, HI)
+    if what:
+        return _infeasible(problem, problem.n_stages, what, LO[-1], HI[-1])
     if from_start:
         return _infeasible(
             problem, stage,

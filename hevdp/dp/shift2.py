@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import InfeasibleError
 from .codegen import ModelFunctions, load_kernels
-from .shift import IDPResult, StageGrids
+from .shift import IDPResult, StageGrids, final_out_of_reach
 from .shift import solve_idp as _solve_idp
 
 BISECT_ITERS = 16  # boundary states to 2**-16 of a grid cell
@@ -323,8 +323,11 @@ def _diagnose(problem: Shift2Problem, k, stage: int, from_start: bool = False) -
     L = problem.layers
     LO, HI, empty = k.reach_forward(problem.x0, problem.y0, S, U, V, W, P, T, problem.n_features, lo, hi,
                                     float(L.y0), float(L.dy), L.n)
+    final = final_out_of_reach(problem, LO, HI) if empty < 0 else None
     if empty >= 0:
         stage, what, xl, xh = empty, "no admissible control from any reachable state", LO[empty], HI[empty]
+    elif final:
+        stage, what, xl, xh = problem.n_stages, final, LO[-1], HI[-1]
     elif from_start:
         what, xl, xh = (f"no admissible control keeps the trajectory from x0 = {problem.x0}, y0 = {problem.y0} "
                         f"able to reach the final state"), lo, hi
