@@ -76,7 +76,7 @@ def run(
     warn = (lambda m: None) if quiet else (lambda m: err.print(f"[yellow]warning:[/] {escape(m)}"))
     from .io.outdir import prepare_output
     from .studies import registry
-    with prepare_output(dest, ls.scenario, ls.to_yaml(), force) as work, _progress(quiet) as progress:
+    with prepare_output(dest, ls.scenario, ls.to_yaml(), force, ls.path) as work, _progress(quiet) as progress:
         summary = registry.run_study(ls, work, cycle or None, progress, warn, jobs=jobs)
     answer = dest / "answer.md"
     if answer.exists() and not quiet:

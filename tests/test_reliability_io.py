@@ -297,9 +297,10 @@ def test_non_hevdp_folder_refused(tmp_path, cycles120):
     out = tmp_path / "mine"
     out.mkdir()
     write(out / "notes.txt", "precious")
-    r = hevdp("run", str(scenario(tmp_path, cycles120[:1])), "--out", str(out), "--quiet")
-    assert r.returncode == 2 and "not an hevdp output folder" in r.stderr
-    assert (out / "notes.txt").read_text() == "precious"
+    for force in ([], ["--force"]):  # --force replaces only hevdp output folders
+        r = hevdp("run", str(scenario(tmp_path, cycles120[:1])), "--out", str(out), "--quiet", *force)
+        assert r.returncode == 2 and "not an hevdp output folder" in r.stderr
+        assert (out / "notes.txt").read_text() == "precious"
 
 
 def test_resume_verifies_every_file(tmp_path, cycles120):

@@ -10,7 +10,8 @@ the scenario in its ``summary.parquet``.
 
 ``prepare_output`` refuses (``InputError``, exit 2) a path that is a file, a folder that cannot
 be written, a non-empty folder of a different scenario and a non-empty folder that is not an
-hevdp output folder. With ``force`` such a folder is replaced atomically: the run writes into a
+hevdp output folder (that one even with ``force``: it may hold anything). With ``force`` an
+output folder of another scenario is replaced atomically: the run writes into a
 hidden staging folder beside it, which takes the folder's place once the run has written its
 summary.parquet; a run that ends without one (every case failed, bad input, interrupted
 before the first case) leaves the old folder untouched.
@@ -80,9 +81,10 @@ def _is_empty(folder: Path) -> bool:
     return not any(folder.iterdir())
 
 
-def check_output(dest: Path, scenario, force: bool = False) -> bool:
+def check_output(dest: Path, scenario, force: bool = False, scenario_path: Path | None = None) -> bool:
     """Check ``dest`` for a run of ``scenario`` before any work. Returns True when the folder
-    must be replaced (``force`` and a non-empty folder of another or unknown scenario)."""
+    must be replaced (``force`` and a non-empty output folder of another scenario, which does
+    not hold the scenario file ``scenario_path``)."""
     from ..studies.sweep import scenario_key
     dest = writable_dir(dest)
     if not dest.exists() or _is_empty(dest):
@@ -90,22 +92,25 @@ def check_output(dest: Path, scenario, force: bool = False) -> bool:
     key = folder_key(dest)
     if key == scenario_key(scenario):
         return False
-    if force:
-        return True
-    if key is None:
+    if key is None:  # never replaced, not even with --force: it may hold anything
         raise InputError(f"--out {dest}: not empty and not an hevdp output folder (no {MARKER}); "
-                         f"choose a new or empty folder, or pass --force to replace its contents")
+                         f"choose a new or empty folder")
+    if force:
+        if scenario_path is not None and Path(dest).resolve() in Path(scenario_path).resolve().parents:
+            raise InputError(f"--out {dest}: holds the scenario file {scenario_path}; --force would delete it")
+        return True
     raise InputError(f"--out {dest}: holds the results of a different scenario (the folder keeps one "
                      f"scenario; see {dest / MARKER}); choose another --out, or pass --force to replace it")
 
 
 @contextmanager
-def prepare_output(dest: Path, scenario, scenario_yaml: str, force: bool = False) -> Iterator[Path]:
+def prepare_output(dest: Path, scenario, scenario_yaml: str, force: bool = False,
+                   scenario_path: Path | None = None) -> Iterator[Path]:
     """The folder a run writes into (see the module docstring): ``dest`` itself, or a staging
     folder that replaces ``dest`` when the run has written its summary.parquet."""
     from ..studies.sweep import scenario_key
     dest = Path(dest)
-    replace = check_output(dest, scenario, force)
+    replace = check_output(dest, scenario, force, scenario_path)
     marker = _marker_text(scenario_key(scenario), scenario_yaml)
     if not replace:
         dest.mkdir(parents=True, exist_ok=True)
