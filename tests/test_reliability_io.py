@@ -303,6 +303,21 @@ def test_non_hevdp_folder_refused(tmp_path, cycles120):
         assert (out / "notes.txt").read_text() == "precious"
 
 
+def test_folder_of_an_older_hevdp_is_recognised(tmp_path, cycles120):
+    """A folder without scenario.yaml is recognised by the scenario in its summary.parquet."""
+    from hevdp.errors import InputError
+    from hevdp.io.outdir import check_output
+    from hevdp.io.parquet import write_parquet
+    ls = load_scenario(scenario(tmp_path, cycles120[:1]))
+    out = tmp_path / "old"
+    write_parquet(pd.DataFrame({"fuel_L": [1.0]}), out / "summary.parquet", ls.to_yaml())
+    assert check_output(out, ls.scenario) is False
+    other = load_scenario(scenario(tmp_path, cycles120[:1]), ["objective.kind=cost"]).scenario
+    with pytest.raises(InputError, match="different scenario"):
+        check_output(out, other)
+    assert check_output(out, other, force=True) is True
+
+
 def test_resume_verifies_every_file(tmp_path, cycles120):
     from hevdp.studies.reference import run_reference
     from hevdp.studies.sweep import expand

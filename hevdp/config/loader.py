@@ -115,6 +115,17 @@ _REPR.maxlevel, _REPR.maxlist, _REPR.maxdict = 3, 6, 6
 _repr = _REPR.repr
 
 
+def load_yaml_text(text: str, origin: str) -> Any:
+    """YAML text parsed with the limits of scenario files (no duplicate keys, alias expansion
+    within MAX_NODES); ConfigError naming ``origin`` otherwise."""
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    except _LimitError as exc:
+        raise ConfigError(f"{origin}: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"{origin}: nested too deeply") from None
+
+
 def _read_yaml(path: Path, what: str = "") -> dict:
     """The mapping of a YAML file. ``what`` (e.g. "vehicle.base: ") prefixes the file errors."""
     if path.is_dir():
@@ -135,11 +146,7 @@ def _read_yaml(path: Path, what: str = "") -> dict:
         raise ConfigError(f"{what}{path}: not a UTF-8 text file (byte 0x{raw[exc.start]:02x} at offset "
                           f"{exc.start}); save it as UTF-8") from None
     try:
-        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
-    except _LimitError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
-    except RecursionError:
-        raise ConfigError(f"{path}: nested too deeply") from None
+        data = load_yaml_text(text, str(path))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
@@ -170,9 +177,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     if not parts:
         raise ConfigError(f"--set {text}: empty key")
     try:
-        value = yaml.load(raw, Loader=_Loader) if raw.strip() else ""  # noqa: S506 - a SafeLoader subclass
-    except _LimitError as exc:
-        raise ConfigError(f"--set {_short(text)}: {exc}") from None
+        value = load_yaml_text(raw, f"--set {_short(text)}") if raw.strip() else ""
     except yaml.YAMLError:
         value = raw
     return parts, value

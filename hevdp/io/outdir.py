@@ -25,8 +25,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-import yaml
-
 from ..errors import InputError
 from .text import write_text_atomic
 
@@ -69,10 +67,11 @@ def folder_key(folder: Path) -> str | None:
     except (OSError, UnicodeDecodeError):
         pass
     try:
+        from ..config.loader import load_yaml_text
         from ..config.schema import Scenario
         from .parquet import read_metadata
         text = read_metadata(folder / "summary.parquet")["scenario"]
-        return scenario_key(Scenario.model_validate(yaml.safe_load(text)))
+        return scenario_key(Scenario.model_validate(load_yaml_text(text, str(folder / "summary.parquet"))))
     except Exception:  # no summary, or one this version cannot read: not recognised
         return None
 
