@@ -24,8 +24,9 @@ plot_app = typer.Typer(no_args_is_help=True, help="Figures that do not need a DP
 app.add_typer(cycles_app, name="cycles")
 app.add_typer(plot_app, name="plot")
 
-err = Console(stderr=True)
-out = Console()
+# emoji=False: user text (file content, names, values) is echoed as is, ':x:' stays ':x:'
+err = Console(stderr=True, emoji=False)
+out = Console(emoji=False)
 
 SetOpt = typer.Option(None, "--set", help="override a scenario value: dotted.key=value (repeatable)")
 
@@ -67,14 +68,16 @@ def run(
     sets: Optional[List[str]] = SetOpt,
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="worker processes (default: cores)"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
+    force: bool = typer.Option(False, "--force", help="replace an output folder of another scenario (atomically)"),
 ):
     """Run a scenario's study and write summary.parquet, cases/ and plots/."""
     ls = _load(config, sets)
     dest = _out_dir(ls, out_dir)
     warn = (lambda m: None) if quiet else (lambda m: err.print(f"[yellow]warning:[/] {escape(m)}"))
+    from .io.outdir import prepare_output
     from .studies import registry
-    with _progress(quiet) as progress:
-        summary = registry.run_study(ls, dest, cycle or None, progress, warn, jobs=jobs)
+    with prepare_output(dest, ls.scenario, ls.to_yaml(), force, ls.path) as work, _progress(quiet) as progress:
+        summary = registry.run_study(ls, work, cycle or None, progress, warn, jobs=jobs)
     answer = dest / "answer.md"
     if answer.exists() and not quiet:
         out.print(answer.read_text(), markup=False, highlight=False)
@@ -157,7 +160,9 @@ def plot_models(
     sets: Optional[List[str]] = SetOpt,
 ):
     """Component figures: motor efficiency map, OCV, PE and EGU efficiency."""
+    from .io.outdir import writable_dir
     from .plots.models import plot_all
+    writable_dir(out_dir)
     for p in plot_all(_bus_for(config, sets), out_dir):
         err.print(f"wrote {p}")
 
@@ -177,6 +182,8 @@ def table(
     if number not in runs:
         raise InputError(f"table {number}: available are {', '.join(runs)}")
     ls = _load(config, sets)
+    from .io.outdir import writable_dir
+    writable_dir(out_dir)
     with _progress(quiet) as progress:
         path = runs[number](ls, out_dir, cycle or None, progress)
     err.print(f"wrote {path}")
