@@ -9,6 +9,14 @@ cache then works as for any module: a second run does not recompile.
 The generated file name carries a hash of the template, the model's source file and the
 function names, so a change of either produces a fresh module (numba alone does not notice
 changes in called functions of other modules).
+
+Trust: the cache folder holds code this process imports (the generated ``.py``, its ``.pyc``)
+and numba's pickles (``.nbi``/``.nbc``), which run code when loaded. So the folder (the cache
+root, ``kernels/`` and its ``__pycache__/``) must belong to the current user and not be
+writable by group or others, and so must the files of a kernel before it is imported;
+otherwise ``KernelCacheError`` (exit 2) names the folder and the cure. hevdp creates the
+folders 0700 and its files 0600. A damaged numba entry (truncated or empty pickle) is discarded
+and the kernel recompiled, with one warning line (``docs/reliability.md``).
 """
 
 from __future__ import annotations
@@ -17,21 +25,84 @@ import fcntl
 import hashlib
 import importlib.util
 import os
+import stat
 import sys
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+
+from ..errors import InputError
 
 _TEMPLATE_DIR = Path(__file__).resolve().parent
 ENTRY_POINTS = ("backward", "forward", "reach_forward")   # called from Python: first call locked
 _LOADED: dict[str, ModuleType] = {}
 
 
-def kernel_cache_dir() -> Path:
-    """Folder of generated kernel modules: ``$HEVDP_CACHE_DIR`` or ``~/.cache/hevdp/kernels``."""
+class KernelCacheError(InputError):
+    """A kernel cache folder or file that another user could have written (exit code 2)."""
+
+
+def _cache_root() -> Path:
     root = os.environ.get("HEVDP_CACHE_DIR")
-    base = Path(root) if root else Path.home() / ".cache" / "hevdp"
-    return base / "kernels"
+    return Path(root) if root else Path.home() / ".cache" / "hevdp"
+
+
+def kernel_cache_dir() -> Path:
+    """Folder of generated kernel modules: ``$HEVDP_CACHE_DIR/kernels`` or ``~/.cache/hevdp/kernels``."""
+    return _cache_root() / "kernels"
+
+
+_CURE = "it holds code that hevdp imports and runs"
+
+
+def _check_private(path: Path, folder: Path) -> None:
+    """``path`` must belong to the current user and not be writable by group or others."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return
+    kind = "folder" if stat.S_ISDIR(st.st_mode) else "file"
+    fix = (f"remove it or point HEVDP_CACHE_DIR to a folder of your own (hevdp creates it "
+           f"private); kernel cache {folder}")
+    if st.st_uid != os.geteuid():
+        raise KernelCacheError(
+            f"kernel cache {kind} {path} belongs to uid {st.st_uid}, not to you (uid {os.geteuid()}); "
+            f"{_CURE}: {fix}")
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        raise KernelCacheError(
+            f"kernel cache {kind} {path} is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o}); "
+            f"{_CURE}: make it private (chmod go-w {path}) or {fix}")
+
+
+def checked_cache_dir(create: bool = True) -> Path:
+    """The kernel cache folder after the trust check of the folders hevdp uses (the cache root,
+    ``kernels/``, ``kernels/__pycache__/``); missing ones are created 0700 (with ``create``).
+    Raises ``KernelCacheError``."""
+    root = _cache_root()
+    folder = root / "kernels"
+    for path in (root, folder, folder / "__pycache__"):
+        if create and not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                os.mkdir(path, 0o700)
+            except FileExistsError:
+                pass
+        _check_private(path, folder)
+    return folder
+
+
+def _module_files(folder: Path, mod_name: str) -> list[Path]:
+    """The generated source and the cache entries (bytecode, numba index and data) of a module."""
+    return [folder / f"{mod_name}.py", *sorted((folder / "__pycache__").glob(f"{mod_name}.*"))]
+
+
+def _write_private(path: Path, text: str) -> None:
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)  # atomic: parallel workers never import a half-written file
 
 
 @dataclass(frozen=True)
@@ -60,15 +131,14 @@ def load_kernels(template: str, model: ModelFunctions) -> ModuleType:
         (src + _source_digest(model.module)).encode()
     ).hexdigest()[:16]
     mod_name = f"hevdp_kernel_{template}_{digest}"
+    folder = checked_cache_dir()
     if mod_name in _LOADED:
         return _LOADED[mod_name]
-    folder = kernel_cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
+    for f in _module_files(folder, mod_name):
+        _check_private(f, folder)
     path = folder / f"{mod_name}.py"
     if not path.exists() or path.read_text() != src:
-        tmp = path.with_suffix(f".tmp{os.getpid()}")
-        tmp.write_text(src)
-        os.replace(tmp, path)  # atomic: parallel workers never import a half-written file
+        _write_private(path, src)
     spec = importlib.util.spec_from_file_location(mod_name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[mod_name] = module
@@ -76,7 +146,7 @@ def load_kernels(template: str, model: ModelFunctions) -> ModuleType:
     lock = folder / f"{mod_name}.lock"
     for name in ENTRY_POINTS:
         if hasattr(module, name):
-            setattr(module, name, _FirstCallLocked(getattr(module, name), lock))
+            setattr(module, name, _FirstCallLocked(getattr(module, name), lock, folder, mod_name))
     _LOADED[mod_name] = module
     return module
 
@@ -85,13 +155,34 @@ class _FirstCallLocked:
     """A kernel entry point whose first call in this process (where numba compiles it or
     loads it from its cache) holds an exclusive file lock: sweep workers starting at the same
     time must not write numba's cache files of the same kernel concurrently (found in
-    development: two workers compiling one kernel left a cache that crashed later loads)."""
+    development: two workers compiling one kernel left a cache that crashed later loads).
 
-    def __init__(self, fn, lock_path: Path):
+    A numba cache entry that fails to load (an exception raised in numba's caching code: a
+    truncated ``.nbc``, an empty ``.nbi``) discards the module's cache entries and the call is
+    repeated, which recompiles; one warning line names the cache. Afterwards the module's cache
+    files lose any group/other write bit a permissive umask gave them (the trust check)."""
+
+    def __init__(self, fn, lock_path: Path, folder: Path | None = None, mod_name: str | None = None):
         self._fn = fn
         self._lock_path = lock_path
+        self._folder = folder
+        self._mod_name = mod_name
         self._warm = False
         self.__doc__ = fn.__doc__
+
+    def _first_call(self, args):
+        try:
+            return self._fn(*args)
+        except Exception as exc:
+            if self._folder is None or not _from_numba_cache(exc):
+                raise
+            gone = _discard_entries(self._folder, self._mod_name)
+            sys.stderr.write(
+                f"warning: damaged numba cache of kernel {self._mod_name} in {self._folder / '__pycache__'} "
+                f"({type(exc).__name__}: {(str(exc).splitlines() or [''])[0][:80]}): {gone} entries "
+                f"discarded, recompiling\n")
+            sys.stderr.flush()
+            return self._fn(*args)
 
     def __call__(self, *args):
         if self._warm:
@@ -99,8 +190,42 @@ class _FirstCallLocked:
         with open(self._lock_path, "a") as fh:
             fcntl.flock(fh, fcntl.LOCK_EX)
             try:
-                out = self._fn(*args)
+                out = self._first_call(args)
+                if self._folder is not None:
+                    _make_private(self._folder, self._mod_name)
             finally:
                 fcntl.flock(fh, fcntl.LOCK_UN)
         self._warm = True
         return out
+
+
+def _from_numba_cache(exc: BaseException) -> bool:
+    """Whether the exception (or one it was raised from) came out of numba's cache loading."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        for frame in traceback.extract_tb(exc.__traceback__):
+            if frame.filename.replace(os.sep, "/").endswith("numba/core/caching.py"):
+                return True
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+def _discard_entries(folder: Path, mod_name: str) -> int:
+    """Remove the numba index and data files of a kernel module; returns how many."""
+    n = 0
+    for f in (folder / "__pycache__").glob(f"{mod_name}.*"):
+        if f.suffix in (".nbi", ".nbc"):
+            f.unlink(missing_ok=True)
+            n += 1
+    return n
+
+
+def _make_private(folder: Path, mod_name: str) -> None:
+    for f in _module_files(folder, mod_name):
+        try:
+            mode = stat.S_IMODE(os.stat(f).st_mode)
+            if mode & 0o022:
+                os.chmod(f, mode & ~0o022)
+        except FileNotFoundError:
+            pass
