@@ -25,6 +25,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InfeasibleError
+from .blocks import backward_in_blocks
 from .codegen import ModelFunctions, load_kernels
 
 MAX_DIMS = 3
@@ -145,7 +146,8 @@ def solve_grid(problem: GridProblem, win: GridWindows) -> GridSolution:
         raise InfeasibleError("the final-state band contains no grid node of the last stage; "
                               "widen the tolerance or use a terminal penalty", stage=N)
     g0 = np.ascontiguousarray(win.g0)
-    transitions, bad = k.backward(D, nz, g0, win.dx, win.nx, U0, U1, W, P, T, J)
+    transitions, bad = backward_in_blocks(N, lambda lo, hi: k.backward(
+        D, nz, g0, win.dx, win.nx, U0, U1, W, P, T, J, lo, hi))
     if bad >= 0:
         raise _infeasible(problem, bad, "no grid node can reach the final state from this stage on")
     x0 = np.zeros(3)

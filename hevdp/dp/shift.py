@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InfeasibleError
+from .blocks import backward_in_blocks
 from .codegen import ModelFunctions, load_kernels
 
 BISECT_ITERS = 32  # boundary states to 2**-32 of a grid cell
@@ -176,9 +177,8 @@ def backward_pass(problem: ShiftProblem, grids: StageGrids):
     else:
         JR = np.ascontiguousarray(problem.control_range, dtype=np.int64)
     g0 = np.ascontiguousarray(grids.g0, dtype=np.float64)
-    transitions, bad = k.backward(
-        S, U, W, P, T, problem.n_features, g0, grids.d, grids.n, Jext, BL, BH, BISECT_ITERS, JR
-    )
+    transitions, bad = backward_in_blocks(N, lambda lo, hi: k.backward(
+        S, U, W, P, T, problem.n_features, g0, grids.d, grids.n, Jext, BL, BH, BISECT_ITERS, JR, lo, hi))
     return Jext, BL, BH, int(transitions), int(bad)
 
 

@@ -28,6 +28,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InfeasibleError
+from .blocks import backward_in_blocks
 from .codegen import ModelFunctions, load_kernels
 from .shift import IDPResult, StageGrids
 from .shift import solve_idp as _solve_idp
@@ -287,10 +288,10 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
     g0 = np.ascontiguousarray(grids.g0, dtype=np.float64)
     # the branch and bound is part of _stage_yfix (the shared-cost and general kernels have none)
     prune = problem.cost_lower_bound and problem.y_next_independent_of_x and not problem.cost_independent_of_y
-    transitions, bounds, bad = k.backward(S, U, V, W, P, T, problem.n_features, g0, grids.d, grids.n,
-                                          float(L.y0), float(L.dy), L.n, YL, YH, Jext, BL, BH, BISECT_ITERS, JR,
-                                          not problem.discrete, problem.resets, problem.y_next_independent_of_x,
-                                          problem.cost_independent_of_y, prune)
+    transitions, bounds, bad = backward_in_blocks(N, lambda lo, hi: k.backward(
+        S, U, V, W, P, T, problem.n_features, g0, grids.d, grids.n, float(L.y0), float(L.dy), L.n, YL, YH, Jext,
+        BL, BH, BISECT_ITERS, JR, not problem.discrete, problem.resets, problem.y_next_independent_of_x,
+        problem.cost_independent_of_y, prune, lo, hi))
     return Jext, BL, BH, YL, YH, int(transitions), int(bad), int(bounds)
 
 

@@ -132,12 +132,12 @@ def _stage(k, D, nz, G0k, G0n, dx, nx, U0, U1, W, P, T, Jn, Jk):
 
 
 @njit(cache=True)
-def backward(D, nz, G0, dx, nx, U0, U1, W, P, T, J):
-    """J[N] holds the terminal cost on entry; fills J[k] for k < N.
-    Returns (transitions, first stage with no reachable node or -1)."""
-    N = W.shape[0]
+def backward(D, nz, G0, dx, nx, U0, U1, W, P, T, J, k_lo, k_hi):
+    """J[k_hi] holds the cost of stage k_hi on entry (the terminal cost for k_hi = N); fills
+    J[k] for k_lo <= k < k_hi (the Python driver calls it block by block so that an interrupt
+    is seen between blocks). Returns (transitions, first stage with no reachable node or -1)."""
     total = 0
-    for k in range(N - 1, -1, -1):
+    for k in range(k_hi - 1, k_lo - 1, -1):
         total += _stage(k, D, nz, G0[k], G0[k + 1], dx, nx, U0, U1, W, P, T, J[k + 1], J[k])
         any_ok = False
         for z in range(nz):

@@ -225,18 +225,20 @@ def _extend(Jk, g0k, d, n, ilo, ihi, blo, Jblo, bhi, Jbhi, Jext):
 
 
 @njit(cache=True)
-def backward(S, U, W, P, T, nf, G0, d, n, Jext, BL, BH, bisect_iters, JR):
-    """Backward recursion over all stages; JR[k] = (first, last) control index that can be
-    admissible at stage k (a superset the model guarantees; (0, nu - 1) when unknown).
+def backward(S, U, W, P, T, nf, G0, d, n, Jext, BL, BH, bisect_iters, JR, k_lo, k_hi):
+    """Backward recursion over the stages k_hi - 1 down to k_lo (0 <= k_lo < k_hi <= N: the
+    Python driver calls it block by block so that an interrupt is seen between blocks);
+    JR[k] = (first, last) control index that can be admissible at stage k (a superset the
+    model guarantees; (0, nu - 1) when unknown).
 
-    G0[k]: first grid node of stage k (uniform spacing d, n nodes); Jext[N], BL[N], BH[N]
-    hold the terminal cost-to-go and band on entry. Fills Jext[k], BL[k], BH[k] for k < N.
+    G0[k]: first grid node of stage k (uniform spacing d, n nodes); Jext[k_hi], BL[k_hi],
+    BH[k_hi] hold the cost-to-go and band of stage k_hi on entry (the terminal ones for
+    k_hi = N). Fills Jext[k], BL[k], BH[k] for k_lo <= k < k_hi.
     Returns (number of evaluated transitions, first infeasible stage or -1)."""
-    N = W.shape[0]
     F = np.empty((nf, n))
     Jk = np.empty(n)
     total = 0
-    for k in range(N - 1, -1, -1):
+    for k in range(k_hi - 1, k_lo - 1, -1):
         g0k = G0[k]
         _features_grid(g0k, d, n, nf, P, T, F)
         total += _stage(k, S, U, W, P, T, F, g0k, d, n, Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1], Jk,

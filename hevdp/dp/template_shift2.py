@@ -988,14 +988,15 @@ def _y_edges(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, 
 
 @njit(cache=True)
 def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, iters, JR, y_edges, resets,
-             yfix, yshared, prune):
-    """Backward recursion over all stages. Jext[N], BL[N], BH[N] (terminal) are filled on entry;
+             yfix, yshared, prune, k_lo, k_hi):
+    """Backward recursion over the stages k_hi - 1 down to k_lo (the Python driver calls it
+    block by block so that an interrupt is seen between blocks). Jext[k_hi], BL[k_hi], BH[k_hi]
+    (the terminal ones for k_hi = N) are filled on entry;
     YL/YH[k]: admissible secondary range of stage k. yfix: the model's next y does not depend on
     x (``_stage_yfix``); yshared: nor does its stage cost depend on y (``_stage_yshared``);
     prune: with yfix (and not yshared), MODEL_COST_LB bounds the stage cost: branch and bound
     (probe, ``_block_flags``, the flagged blocks). Returns (transitions evaluated, bounds
     evaluated, first empty stage or -1)."""
-    N = W.shape[0]
     F = np.empty((nf, n))
     Jk = np.empty((ny, n))
     A = np.full(n, INF)
@@ -1009,7 +1010,7 @@ def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, i
     BTF = np.empty((nbt, V.shape[0], U.shape[0] // CB + 1, 2))
     total = 0
     bounds = 0
-    for k in range(N - 1, -1, -1):
+    for k in range(k_hi - 1, k_lo - 1, -1):
         g0k = G0[k]
         _features_grid(g0k, d, n, nf, P, T, F)
         if resets:
