@@ -4,6 +4,7 @@ scenario, hand over to a study, report. Bad input -> a one-line reason, exit cod
 from __future__ import annotations
 
 import json
+import os
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -16,7 +17,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from . import __version__
 from . import cycles as cyc
-from .errors import InputError
+from .errors import InputError, Interrupted
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help="Globally optimal energy management of hybrid electric vehicles by dynamic programming.")
 cycles_app = typer.Typer(no_args_is_help=True, help="Driving cycles: list, inspect, import.")
@@ -189,14 +190,16 @@ def version():
 
 
 def main() -> None:
+    """Entry point: exit 0 done, 2 bad input (or infeasible), 130 interrupted (docs/reliability.md)."""
     try:
-        app(standalone_mode=False)
+        rc = app(standalone_mode=False)
+    except Interrupted as exc:  # a sweep stopped by Ctrl-C: its finished cases are on disk
+        _exit_interrupted(str(exc))
     except InputError as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         sys.exit(exc.exit_code)
     except KeyboardInterrupt:
-        err.print("interrupted; finished outputs are kept")
-        sys.exit(130)
+        _exit_interrupted("interrupted; finished outputs are kept")
     except typer.Abort:
         sys.exit(130)
     except typer.Exit as exc:
@@ -207,6 +210,18 @@ def main() -> None:
             raise
         show()
         sys.exit(2)
+    if rc == 130:  # typer turns a KeyboardInterrupt outside a sweep into the return value 130
+        _exit_interrupted("interrupted; finished outputs are kept")
+    sys.exit(rc if isinstance(rc, int) else 0)
+
+
+def _exit_interrupted(message: str) -> None:
+    """Exit 130 at once: every output is written atomically and the workers are stopped, so the
+    interpreter's teardown of numba, pandas and matplotlib (1-2 s) is skipped."""
+    err.print(message, markup=False, highlight=False)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(130)
 
 
 if __name__ == "__main__":

@@ -29,3 +29,15 @@ class InfeasibleError(InputError):
         super().__init__(message)
         self.stage = stage
         self.reason = reason
+
+
+class Interrupted(Exception):
+    """A run stopped by the user (Ctrl-C, SIGINT): ``kept`` of ``total`` cases are finished and
+    on disk (summary.parquet holds exactly them). CLI exit code 130."""
+
+    exit_code = 130
+
+    def __init__(self, kept: int, total: int):
+        super().__init__(f"interrupted; {kept} of {total} cases kept")
+        self.kept = kept
+        self.total = total

@@ -4,13 +4,17 @@ interrupts, orphan workers, size limits before work, warnings on the terminal.""
 from __future__ import annotations
 
 import os
+import re
+import signal
 import stat
 import subprocess
 import sys
-import textwrap
+import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
+import yaml
 from test_cli import short_cycle  # noqa: F401  (fixture: the first 300 s of Braunschweig)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -161,3 +165,133 @@ def test_damaged_numba_cache_recompiles_with_one_warning(tmp_path, tiny, damage)
     assert len(warnings) == 1 and str(pyc) in warnings[0] and "recompiling" in warnings[0], second.stderr
     third = run_tiny(tiny, cache)  # the cache is whole again
     assert third.stdout == first.stdout and "damaged" not in third.stderr
+
+
+# --- 3. interrupts and 4. orphan workers -------------------------------------------------
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (all its threads)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    out.append(int(d.name))
+            except (OSError, ValueError):
+                pass
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return (Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]) != "Z"
+    except OSError:
+        return False
+
+
+def _wait_for(cond, timeout: float, step: float = 0.1) -> bool:
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if cond():
+            return True
+        time.sleep(step)
+    return cond()
+
+
+def _sweep_yaml(tmp_path: Path, capacities, solver: dict) -> Path:
+    sc = {
+        "name": "interrupt_sweep",
+        "vehicle": {"base": str(ROOT / "configs" / "vehicles" / "series_bus.yaml")},
+        "cycle": {"name": str(ROOT / "cycles" / "braunschweig.csv")},
+        "objective": {"kind": "fuel"},
+        "solver": {"method": "dp", **solver},
+        "output": {"plots": False},
+        "study": {"kind": "reference", "soc0": 0.85, "soc_final": 0.85},
+        "sweep": {"vehicle.battery.capacity_Ah": list(capacities)},
+    }
+    p = tmp_path / "sweep.yaml"
+    p.write_text(yaml.safe_dump(sc))
+    return p
+
+
+def _start(args, tmp_path: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "hevdp.cli", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def _interrupt(proc: subprocess.Popen, ready, group: bool = True) -> tuple[str, float]:
+    """Once ``ready()``, send SIGINT (to the process group, as Ctrl-C does, or to the parent
+    alone); returns (stderr, seconds from the signal to the exit)."""
+    try:
+        assert _wait_for(ready, 240), "the run did not get going"
+        (os.killpg if group else os.kill)(proc.pid, signal.SIGINT)
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=60)
+        return err, time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize("target", ["group", "parent"])
+def test_sweep_interrupted_exit_130_summary_consistent(tmp_path, target):
+    cfg = _sweep_yaml(tmp_path, [40, 41, 42, 43, 44, 45], {"soc_step": 0.004, "current_step_A": 2})
+    out = tmp_path / "out"
+    proc = _start(["run", str(cfg), "--out", str(out), "--quiet", "-j", "2"], tmp_path)
+    workers: list[int] = []
+
+    def one_case_done() -> bool:
+        workers[:] = _children(proc.pid)
+        return len(list((out / "rows").glob("*.parquet"))) >= 1
+
+    err, elapsed = _interrupt(proc, one_case_done, group=target == "group")
+    assert proc.returncode == 130, err
+    assert elapsed < 2.5, elapsed
+    m = re.search(r"interrupted; (\d+) of 6 cases kept", err)
+    assert m and "Traceback" not in err, err
+    kept = int(m.group(1))
+    assert 1 <= kept < 6
+    summary = pd.read_parquet(out / "summary.parquet")
+    rows = {p.name[len("case="):-len(".parquet")] for p in (out / "rows").glob("case=*.parquet")}
+    assert len(summary) == kept and set(summary["case_id"]) == rows
+    assert _wait_for(lambda: not any(_alive(w) for w in workers), 5)
+
+
+def test_single_long_case_stops_within_2_s(tmp_path):
+    """One case (in-process) whose backward pass takes tens of seconds: Ctrl-C is seen between
+    blocks of stages, not at the end of the pass."""
+    out = tmp_path / "out"
+    proc = _start(["run", "configs/reference.yaml", "--out", str(out), "--quiet", "--cycle", "braunschweig",
+                   "--set", "solver.method=dp", "--set", "solver.soc_step=0.0005", "--set", "solver.current_step_A=0.5"],
+                  tmp_path)
+    err, elapsed = _interrupt(proc, lambda: _cpu_s(proc.pid) > 6)  # imports and kernel load done: solving
+    assert proc.returncode == 130, err
+    assert "interrupted; 0 of 1 cases kept" in err and "Traceback" not in err
+    assert elapsed < 2.5, elapsed
+    assert not (out / "summary.parquet").exists()
+
+
+def test_sigkill_of_parent_leaves_no_workers(tmp_path):
+    cfg = _sweep_yaml(tmp_path, [40, 41], {"soc_step": 0.0005, "current_step_A": 0.5})
+    proc = _start(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet", "-j", "2"], tmp_path)
+    try:
+        def busy_workers():
+            kids = _children(proc.pid)
+            return kids if sum(_cpu_s(k) > 3 for k in kids if _alive(k)) >= 2 else None
+        assert _wait_for(busy_workers, 240)  # both workers past their imports, solving
+        kids = _children(proc.pid)           # the workers and multiprocessing's resource tracker
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        assert _wait_for(lambda: not any(_alive(k) for k in kids), 5), [k for k in kids if _alive(k)]
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # nothing of the group may stay behind a failing test
+        except ProcessLookupError:
+            pass
+        proc.communicate()
+

@@ -20,6 +20,10 @@ import itertools
 import json
 import multiprocessing as mp
 import os
+import signal
+import sys
+import threading
+import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -32,7 +36,7 @@ import pyarrow.parquet as pq
 from .. import __version__
 from ..config.loader import LoadedScenario, apply_overrides, dump_yaml
 from ..config.schema import Scenario
-from ..errors import InfeasibleError
+from ..errors import InfeasibleError, Interrupted
 from ..io.parquet import read_metadata, write_parquet
 from .common import resolve_cycles
 
@@ -130,6 +134,46 @@ def _run_one(fn: CaseFn, case: Case, base_dir: str, out: str, threads: int):
         return case.case_id, None, msg
 
 
+def _die_with_parent(parent_pid: int) -> None:
+    """Make this pool worker end when its parent dies (a SIGKILL of ``hevdp run`` must not leave
+    orphan workers): on Linux the kernel sends SIGKILL (prctl PR_SET_PDEATHSIG); everywhere, a
+    daemon thread polls the parent pid twice a second (it runs whenever the worker is in
+    Python: between cases and between the blocks of a backward pass)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # 1: PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # no libc symbol: the thread alone
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the line above took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="hevdp-parent-watch", daemon=True).start()
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Pool worker start: Ctrl-C is the parent's to handle (it stops the workers), and the
+    worker dies with its parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent_pid)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Kill the workers at once (a running case is lost, but every file a case writes is
+    atomic, so nothing half-written remains) and release the pool without waiting for them."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            proc.kill()
+        except (OSError, ValueError):  # already gone or closed
+            pass
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
 def collect(out: Path, cases: list[Case], ls: LoadedScenario) -> pd.DataFrame:
     """summary.parquet from the rows of the given cases that are done (in case order)."""
     frames = []
@@ -146,7 +190,10 @@ def collect(out: Path, cases: list[Case], ls: LoadedScenario) -> pd.DataFrame:
 
 def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs: int | None,
               progress, warn) -> tuple[pd.DataFrame, list[tuple[Case, str]]]:
-    """Run the cases not yet done; returns (summary, failures)."""
+    """Run the cases not yet done; returns (summary, failures). A Ctrl-C stops the workers at
+    once and raises ``Interrupted`` (summary.parquet then holds exactly the finished cases)."""
+    from ..dp.codegen import checked_cache_dir
+    checked_cache_dir()  # an untrusted kernel cache is refused before any work (workers check again)
     out = Path(out)
     todo = [c for c in cases if not _done(out, c)]
     skipped = len(cases) - len(todo)
@@ -170,25 +217,29 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
         progress(f"{done}/{len(cases)} cases ({c.label})", done / len(cases))
 
     args = (str(ls.base_dir), str(out), threads)
-    if jobs == 1:
-        for c in todo:
-            cid, _, err = _run_one(fn, c, *args)
-            finished(cid, err)
-    else:
-        ctx = mp.get_context("spawn")  # numba's thread pools do not survive fork
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            pending = {pool.submit(_run_one, fn, c, *args) for c in todo}
+    try:
+        if jobs == 1:
+            for c in todo:
+                cid, _, err = _run_one(fn, c, *args)
+                finished(cid, err)
+        else:
+            ctx = mp.get_context("spawn")  # numba's thread pools do not survive fork
+            pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
+                                       initargs=(os.getpid(),))
             try:
+                pending = {pool.submit(_run_one, fn, c, *args) for c in todo}
                 while pending:
                     ready, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for f in ready:
                         cid, _, err = f.result()
                         finished(cid, err)
-            except KeyboardInterrupt:
-                for f in pending:
-                    f.cancel()
-                pool.shutdown(wait=False, cancel_futures=True)
+            except BaseException:
+                _stop_pool(pool)
                 raise
+            pool.shutdown(wait=True)
+    except KeyboardInterrupt:
+        kept = len(collect(out, cases, ls))  # the finished cases, also one whose summary write was cut
+        raise Interrupted(kept, len(cases)) from None
     return collect(out, cases, ls), failures
 
 
