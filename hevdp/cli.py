@@ -92,8 +92,9 @@ def validate(config: Path = typer.Argument(..., help="scenario YAML file"), sets
     ls = _load(config, sets)
     if ls.scenario.sweep:
         from .studies.common import resolve_cycles
-        from .studies.sweep import expand
+        from .studies.sweep import count_cases, expand
         names = resolve_cycles(ls.scenario, None, lambda m: err.print(f"[yellow]warning:[/] {escape(m)}"))
+        count_cases(ls, None, names)  # an absurd sweep is refused before its cases are built
         err.print(f"{len(expand(ls, None, names))} cases")
     out.print(ls.to_yaml(), end="", markup=False, highlight=False)
 

@@ -295,3 +295,51 @@ def test_sigkill_of_parent_leaves_no_workers(tmp_path):
             pass
         proc.communicate()
 
+
+# --- 7. size limits before work ----------------------------------------------------------
+
+def test_state_grid_too_fine_refused_before_allocation(tmp_path):
+    """soc_step = 1e-7 would need ~130 GiB: exit 2 at once with the estimate, the memory
+    available and the key, nothing allocated (numpy's raw 'Unable to allocate' on main)."""
+    t0 = time.monotonic()
+    r = hevdp("run", "configs/reference.yaml", "--out", str(tmp_path / "o"), "--quiet", "--cycle", "braunschweig",
+              "--set", "solver.soc_step=1e-7", timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert re.search(r"the DP \(1740 stages x 10,000,001 states x 1,201 controls, [0-9.e+]+ transitions per pass\) "
+                     r"needs about 129\.\d GiB of memory, but [0-9.]+ [GMT]iB is available", r.stderr), r.stderr
+    assert "solver.soc_step (now 1e-07" in r.stderr and "Traceback" not in r.stderr
+    assert "Unable to allocate" not in r.stderr
+    assert time.monotonic() - t0 < 60
+
+
+def test_memory_estimate_matches_engine_arrays(bus, braunschweig):
+    """The estimate is the size of what the one-state engine allocates (Jext, BL, BH)."""
+    from hevdp.dp import memory
+    from hevdp.dp.shift import StageGrids, backward_pass
+    from hevdp.studies.soc_problem import build_soc_problem, control_grid
+    from conftest import slice_demand
+
+    _, demand = braunschweig
+    prob = build_soc_problem(bus, slice_demand(demand, 0, 60), control_grid(-120, 480, 20), 0.85, 0.85, 2e-5, 1.0,
+                             soc_bounds=(0.4, 0.9))
+    grids = StageGrids.full(0.4, 0.9, 0.01, prob.n_stages)
+    Jext, BL, BH, *_ = backward_pass(prob, grids)
+    assert memory.estimate(prob, grids.n)[0] == Jext.nbytes + BL.nbytes + BH.nbytes
+
+
+def test_huge_sweep_refused_before_expansion(tmp_path):
+    sc = yaml.safe_load(_sweep_yaml(tmp_path, [40], {"soc_step": 0.01}).read_text())
+    sc["objective"] = {"kind": "cost"}
+    sc["sweep"] = {"vehicle.battery.capacity_Ah": [30 + 0.01 * i for i in range(1000)],
+                   "objective.beta": [0.001 * i for i in range(1000)]}
+    cfg = tmp_path / "huge.yaml"
+    cfg.write_text(yaml.safe_dump(sc))
+    for cmd in (["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"], ["validate", str(cfg)]):
+        t0 = time.monotonic()
+        r = hevdp(*cmd, timeout=120)
+        assert r.returncode == 2, r.stderr
+        assert "sweep: 1,000,000 cases (cycle.name 1 x objective.beta 1000 x vehicle.battery.capacity_Ah 1000) " \
+               "are more than the limit of 10,000" in r.stderr, r.stderr
+        assert time.monotonic() - t0 < 30
+    r = hevdp("validate", str(cfg), env=env_with(HEVDP_MAX_CASES="nope"))
+    assert r.returncode == 2 and "HEVDP_MAX_CASES: must be a whole number" in r.stderr

@@ -27,6 +27,7 @@ import numpy as np
 from ..errors import InfeasibleError
 from .blocks import backward_in_blocks
 from .codegen import ModelFunctions, load_kernels
+from .memory import check_grid
 
 MAX_DIMS = 3
 
@@ -130,6 +131,7 @@ class GridSolution:
 
 
 def solve_grid(problem: GridProblem, win: GridWindows) -> GridSolution:
+    check_grid(problem.n_stages, problem.n_discrete, int(np.prod(win.nx)))  # before any allocation
     k = load_kernels("template_nd", problem.functions)
     D, N = problem.n_dims, problem.n_stages
     U0 = np.ascontiguousarray(problem.controls, dtype=np.float64)

@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import InfeasibleError
 from .blocks import backward_in_blocks
 from .codegen import ModelFunctions, load_kernels
+from .memory import check_problem
 
 BISECT_ITERS = 32  # boundary states to 2**-32 of a grid cell
 
@@ -76,9 +77,14 @@ class StageGrids:
     d: float
     n: int
 
+    @staticmethod
+    def nodes(lo: float, hi: float, d: float) -> int:
+        """Nodes of the full grid of spacing about ``d`` on [lo, hi]."""
+        return int(round((hi - lo) / d)) + 1
+
     @classmethod
     def full(cls, lo: float, hi: float, d: float, n_stages: int) -> "StageGrids":
-        n = int(round((hi - lo) / d)) + 1
+        n = cls.nodes(lo, hi, d)
         return cls(np.full(n_stages + 1, lo), (hi - lo) / (n - 1), n)
 
     @classmethod
@@ -162,6 +168,7 @@ def _infeasible(problem: ShiftProblem, stage: int, what: str, x_lo: float | None
 
 def backward_pass(problem: ShiftProblem, grids: StageGrids):
     """The backward recursion alone: (Jext (N+1, n+1), BL, BH, transitions, first bad stage or -1)."""
+    check_problem(problem, grids.n)  # before any allocation (and before the kernel load)
     k = _kernels(problem)
     S, U, W, P, T = _arrays(problem)
     N = problem.n_stages
@@ -184,6 +191,7 @@ def backward_pass(problem: ShiftProblem, grids: StageGrids):
 
 def solve(problem: ShiftProblem, grids: StageGrids) -> ShiftSolution:
     """Backward recursion on ``grids`` and forward reconstruction from ``problem.x0``."""
+    check_problem(problem, grids.n)
     k = _kernels(problem)
     S, U, W, P, T = _arrays(problem)
     t0 = time.perf_counter()

@@ -30,6 +30,7 @@ import numpy as np
 from ..errors import InfeasibleError
 from .blocks import backward_in_blocks
 from .codegen import ModelFunctions, load_kernels
+from .memory import check_problem
 from .shift import IDPResult, StageGrids
 from .shift import solve_idp as _solve_idp
 
@@ -264,6 +265,7 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
     """(Jext (N+1, ny, n+1), BL, BH (N+1, ny), YL, YH (N+1), transitions, first empty stage or -1,
     bounds evaluated).
     YL/YH: admissible secondary range per stage, narrowed by the boundary lines in y."""
+    check_problem(problem, grids.n)  # before any allocation (and before the kernel load)
     k = _kernels(problem)
     S, U, V, W, P, T = _arrays(problem)
     N = problem.n_stages
@@ -296,6 +298,7 @@ def backward_pass(problem: Shift2Problem, grids: StageGrids):
 
 
 def solve(problem: Shift2Problem, grids: StageGrids) -> Shift2Solution:
+    check_problem(problem, grids.n)
     k = _kernels(problem)
     S, U, V, W, P, T = _arrays(problem)
     L = problem.layers

@@ -10,6 +10,7 @@ import pandas as pd
 
 from ..config.schema import Scenario
 from ..cycles import kinematics
+from ..dp.memory import check_problem
 from ..dp.shift import IDPResult, StageGrids, solve, solve_idp
 from ..models.series import SeriesBus, Signals, balance_residual, evaluate
 from .common import CaseCycle
@@ -87,6 +88,8 @@ def run_solver(sc: Scenario, prob, solve_fn, solve_idp_fn, on_iteration=None, me
     """IDP or one full-grid DP pass with the scenario's solver settings, for either engine
     (``solve_fn(problem, grids)``, ``solve_idp_fn(problem, dx0, iterations, reduction, cb)``)."""
     st, so = sc.study, sc.solver
+    check_problem(prob, StageGrids.nodes(st.soc_min, st.soc_max, so.soc_step),  # before any work
+                  f"raise solver.soc_step (now {so.soc_step:g}; it sets the state grid) or solver.current_step_A")
     if (method or so.method) == "idp":
         return solve_idp_fn(prob, so.soc_step, so.iterations, so.reduction_factor, on_iteration)
     sol = solve_fn(prob, StageGrids.full(st.soc_min, st.soc_max, so.soc_step, prob.n_stages))

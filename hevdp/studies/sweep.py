@@ -254,9 +254,23 @@ def trajectory_paths(out: Path, cases: list[Case]) -> dict[str, Path]:
     return {c.case_id: Path(out) / "cases" / f"case={c.case_id}" / "part.parquet" for c in cases}
 
 
+def count_cases(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_names: list[str] | None = None) -> int:
+    """How many cases ``expand`` gives (the product of the axis lengths, nothing built);
+    ``SizeError`` above the limit of ``hevdp.limits.max_cases``."""
+    from ..limits import check_case_count
+    sc = ls.scenario
+    names = cycle_names if cycle_names is not None else list(sc.sweep.get("cycle.name", sc.cycle.names))
+    axes = {"cycle.name": len([n for n in names if not only_cycles or n in only_cycles])}
+    axes.update({k: len(v) for k, v in sc.sweep.items() if k != "cycle.name"})
+    return check_case_count(axes, str(ls.path))
+
+
 def run_sweep(ls: LoadedScenario, fn: CaseFn, out: Path, only, jobs: int | None, progress, warn):
     """The cases of a study's scenario (its cycles found, x its sweep block), run with
     ``run_cases``: returns (cases, summary, failures)."""
-    cases = expand(ls, only, resolve_cycles(ls.scenario, only, warn))
+    names = resolve_cycles(ls.scenario, only, warn)
+    n = count_cases(ls, only, names)  # before any case is built: an absurd sweep is refused at once
+    progress(f"{n} cases", 0.0)
+    cases = expand(ls, only, names)
     summary, failures = run_cases(ls, cases, fn, out, jobs, progress, warn)
     return cases, summary, failures

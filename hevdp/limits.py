@@ -1,0 +1,98 @@
+"""Size limits checked before any work (docs/reliability.md): a DP whose arrays cannot fit in
+the memory available, and a sweep block whose cartesian product is absurd, are refused with
+exit code 2 and the figures, instead of an allocation that thrashes the machine or numpy's raw
+"Unable to allocate" after minutes.
+
+* memory: the estimate of the engine's arrays (``hevdp.dp.memory``) must stay within
+  ``MEMORY_FRACTION`` of the available memory (``MemAvailable``, bounded by a cgroup limit);
+* cases: a sweep may expand to at most ``$HEVDP_MAX_CASES`` cases (default ``MAX_CASES``),
+  counted as the product of the axis lengths before any case is built.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+from .errors import InputError
+
+MEMORY_FRACTION = 0.9   # of the available memory a DP may plan to use
+MAX_CASES = 10_000      # cases of one sweep (HEVDP_MAX_CASES overrides)
+
+
+class SizeError(InputError):
+    """A problem too large for this machine or a sweep too large to expand (exit code 2)."""
+
+
+def fmt_bytes(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024 or unit == "TiB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{int(n)} B"
+        n /= 1024
+    return f"{n:.1f} PiB"
+
+
+def _read_int(path: str) -> int | None:
+    try:
+        text = Path(path).read_text().strip()
+    except OSError:
+        return None
+    return int(text) if text.isdigit() else None
+
+
+def available_memory() -> int | None:
+    """Bytes of memory this process can still use: MemAvailable of /proc/meminfo, bounded by
+    the cgroup (v2 or v1) limit minus its usage; os.sysconf elsewhere; None when unknown."""
+    avail = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                avail = int(line.split()[1]) * 1024
+                break
+    except (OSError, ValueError, IndexError):
+        pass
+    if avail is None:
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            return None
+    for limit_f, usage_f in (("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+                             ("/sys/fs/cgroup/memory/memory.limit_in_bytes",
+                              "/sys/fs/cgroup/memory/memory.usage_in_bytes")):
+        limit, usage = _read_int(limit_f), _read_int(usage_f)
+        if limit is not None and usage is not None and limit < 1 << 60:
+            avail = min(avail, max(limit - usage, 0))
+    return avail
+
+
+def require_memory(nbytes: float, what: str, hint: str) -> None:
+    """Raise ``SizeError`` when ``nbytes`` (the estimate of ``what``) does not fit in the memory
+    available; ``hint`` says what to change."""
+    avail = available_memory()
+    if avail is None or nbytes <= MEMORY_FRACTION * avail:
+        return
+    raise SizeError(f"{what} needs about {fmt_bytes(nbytes)} of memory, but {fmt_bytes(avail)} is available: "
+                    f"{hint}")
+
+
+def max_cases() -> int:
+    raw = os.environ.get("HEVDP_MAX_CASES")
+    if raw is None:
+        return MAX_CASES
+    try:
+        return max(1, int(raw))
+    except ValueError:
+        raise InputError(f"HEVDP_MAX_CASES: must be a whole number, got {raw!r}") from None
+
+
+def check_case_count(axes: dict[str, int], origin: str) -> int:
+    """The number of cases of a sweep (the product of its axis lengths, counted before any case
+    is built); ``SizeError`` when above ``max_cases()``."""
+    n = math.prod(axes.values())
+    limit = max_cases()
+    if n > limit:
+        shape = " x ".join(f"{k} {v}" for k, v in axes.items())
+        raise SizeError(f"{origin}: sweep: {n:,} cases ({shape}) are more than the limit of {limit:,}: "
+                        f"narrow the sweep block (or raise HEVDP_MAX_CASES)")
+    return n
