@@ -26,6 +26,10 @@ import json
 import math
 import multiprocessing as mp
 import os
+import signal
+import sys
+import threading
+import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -39,7 +43,7 @@ import pyarrow.parquet as pq
 from .. import __version__
 from ..config.loader import LoadedScenario, apply_overrides, dump_yaml
 from ..config.schema import Scenario
-from ..errors import InfeasibleError, InputError
+from ..errors import InfeasibleError, InputError, Interrupted
 from ..io.parquet import read_metadata, write_parquet
 from .common import resolve_cycles
 
@@ -238,6 +242,44 @@ def _all_cases(ls: LoadedScenario, cases: list[Case]) -> list[Case]:
     full = _ALL_CASES[id(ls)][1]
     ids = {c.case_id for c in full}
     return full + [c for c in cases if c.case_id not in ids]
+def _die_with_parent(parent_pid: int) -> None:
+    """Make this pool worker end when its parent dies (a SIGKILL of ``hevdp run`` must not leave
+    orphan workers): on Linux the kernel sends SIGKILL (prctl PR_SET_PDEATHSIG); everywhere, a
+    daemon thread polls the parent pid twice a second (it runs whenever the worker is in
+    Python: between cases and between the blocks of a backward pass)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # 1: PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # no libc symbol: the thread alone
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the line above took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="hevdp-parent-watch", daemon=True).start()
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Pool worker start: Ctrl-C is the parent's to handle (it stops the workers), and the
+    worker dies with its parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent_pid)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Kill the workers at once (a running case is lost, but every file a case writes is
+    atomic, so nothing half-written remains) and release the pool without waiting for them."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            proc.kill()
+        except (OSError, ValueError):  # already gone or closed
+            pass
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def collect(out: Path, cases: list[Case], ls: LoadedScenario) -> pd.DataFrame:
@@ -257,7 +299,10 @@ def collect(out: Path, cases: list[Case], ls: LoadedScenario) -> pd.DataFrame:
 
 def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs: int | None,
               progress, warn) -> tuple[pd.DataFrame, list[tuple[Case, str]]]:
-    """Run the cases not yet done; returns (summary, failures)."""
+    """Run the cases not yet done; returns (summary, failures). A Ctrl-C stops the workers at
+    once and raises ``Interrupted`` (summary.parquet then holds exactly the finished cases)."""
+    from ..dp.codegen import checked_cache_dir
+    checked_cache_dir()  # an untrusted kernel cache is refused before any work (workers check again)
     out = Path(out)
     todo = [c for c in cases if not _done(out, c)]
     skipped = len(cases) - len(todo)
@@ -281,25 +326,29 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
         progress(f"{done}/{len(cases)} cases ({c.label})", done / len(cases))
 
     args = (str(ls.base_dir), str(out), threads)
-    if jobs == 1:
-        for c in todo:
-            cid, _, err = _run_one(fn, c, *args)
-            finished(cid, err)
-    else:
-        ctx = mp.get_context("spawn")  # numba's thread pools do not survive fork
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            pending = {pool.submit(_run_one, fn, c, *args) for c in todo}
+    try:
+        if jobs == 1:
+            for c in todo:
+                cid, _, err = _run_one(fn, c, *args)
+                finished(cid, err)
+        else:
+            ctx = mp.get_context("spawn")  # numba's thread pools do not survive fork
+            pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
+                                       initargs=(os.getpid(),))
             try:
+                pending = {pool.submit(_run_one, fn, c, *args) for c in todo}
                 while pending:
                     ready, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for f in ready:
                         cid, _, err = f.result()
                         finished(cid, err)
-            except KeyboardInterrupt:
-                for f in pending:
-                    f.cancel()
-                pool.shutdown(wait=False, cancel_futures=True)
+            except BaseException:
+                _stop_pool(pool)
                 raise
+            pool.shutdown(wait=True)
+    except KeyboardInterrupt:
+        collect(out, cases, ls)  # the finished cases, also one whose summary write was cut
+        raise Interrupted(sum(_done(out, c) for c in cases), len(cases)) from None
     return collect(out, cases, ls), failures
 
 
@@ -314,9 +363,23 @@ def trajectory_paths(out: Path, cases: list[Case]) -> dict[str, Path]:
     return {c.case_id: Path(out) / "cases" / f"case={c.case_id}" / "part.parquet" for c in cases}
 
 
+def count_cases(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_names: list[str] | None = None) -> int:
+    """How many cases ``expand`` gives (the product of the axis lengths, nothing built);
+    ``SizeError`` above the limit of ``hevdp.limits.max_cases``."""
+    from ..limits import check_case_count
+    sc = ls.scenario
+    names = cycle_names if cycle_names is not None else list(sc.sweep.get("cycle.name", sc.cycle.names))
+    axes = {"cycle.name": len([n for n in names if not only_cycles or n in only_cycles])}
+    axes.update({k: len(v) for k, v in sc.sweep.items() if k != "cycle.name"})
+    return check_case_count(axes, str(ls.path))
+
+
 def run_sweep(ls: LoadedScenario, fn: CaseFn, out: Path, only, jobs: int | None, progress, warn):
     """The cases of a study's scenario (its cycles found, x its sweep block), run with
     ``run_cases``: returns (cases, summary, failures)."""
-    cases = expand(ls, only, resolve_cycles(ls.scenario, only, warn))
+    names = resolve_cycles(ls.scenario, only, warn)
+    n = count_cases(ls, only, names)  # before any case is built: an absurd sweep is refused at once
+    progress(f"{n} cases", 0.0)
+    cases = expand(ls, only, names)
     summary, failures = run_cases(ls, cases, fn, out, jobs, progress, warn)
     return cases, summary, failures
