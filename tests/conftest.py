@@ -65,3 +65,12 @@ def short_problem(bus, braunschweig):
     demand = slice_demand(braunschweig[1], 0, 300)
     U = control_grid(-120.0, 480.0, 2.0)
     return build_soc_problem(bus, demand, U, 0.85, 0.85, 2e-5, 1.0)
+
+
+def braunschweig_head(seconds: int, folder: Path) -> Path:
+    """A CSV of the first ``seconds`` of Braunschweig in ``folder`` (short cases for tests)."""
+    root = Path(__file__).resolve().parents[1]
+    d = np.loadtxt(root / "cycles" / "braunschweig.csv", delimiter=",", skiprows=1)[: seconds + 1]
+    p = Path(folder) / f"bs{seconds}.csv"
+    np.savetxt(p, d, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
+    return p

@@ -13,6 +13,8 @@ import pytest
 
 from hevdp.io.parquet import read_metadata
 
+from conftest import braunschweig_head
+
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["duration_s", "length_km", "mean_speed_kmh", "max_speed_kmh", "idle_time_s", "mean_power_kW", "max_power_kW", "brake_energy_kWh"]
 COARSE = ["--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=10", "--set", "solver.iterations=2"]
@@ -25,10 +27,7 @@ def hevdp(*args, cwd=ROOT):
 @pytest.fixture(scope="module")
 def short_cycle(tmp_path_factory) -> Path:
     """The first 300 s of Braunschweig."""
-    d = np.loadtxt(ROOT / "cycles" / "braunschweig.csv", delimiter=",", skiprows=1)[:301]
-    p = tmp_path_factory.mktemp("cyc") / "bs300.csv"
-    np.savetxt(p, d, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
-    return p
+    return braunschweig_head(300, tmp_path_factory.mktemp("cyc"))
 
 
 @pytest.mark.parametrize("name", ["braunschweig", "manhattan"])

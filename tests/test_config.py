@@ -47,7 +47,7 @@ def test_base_vehicle_merge(scenario_file):
     sc = load_scenario(scenario_file).scenario
     assert sc.vehicle.battery.capacity_Ah == 60            # scenario overrides the base
     assert sc.vehicle.battery.cells_in_series == 96        # sibling key kept from the base
-    assert sc.vehicle.battery.max_discharge_C == 12        # base value (schema default is 10)
+    assert sc.vehicle.battery.max_discharge_C == 12        # base value
     assert sc.vehicle.egu.max_power_kW == 160
     assert sc.solver.soc_step == pytest.approx(2e-3)
     v, _ = load_vehicle(BASE_VEHICLE)

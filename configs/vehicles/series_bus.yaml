@@ -25,9 +25,11 @@ motor:                        # per motor; Table 5.3 and section 6.3.1
   corner_speed_rpm: 3120
   max_speed_rpm: 10000
   voltage_drop_share: 0.10    # section 6.3.1
+  nominal_voltage_V: 360      # U_NOM of the voltage-dependent envelope (Table 6.3)
 power_electronics:            # per motor; Table 5.5
   efficiency_table: pe_efficiency.csv
   max_power_kW: 200
+storage: battery              # or supercap (thesis 6.3.3): the section supercap below
 battery:                      # Table 5.4 (Kokam SLPB 100216216H, 96 s)
   capacity_Ah: 40
   cells_in_series: 96
@@ -41,6 +43,13 @@ battery:                      # Table 5.4 (Kokam SLPB 100216216H, 96 s)
   voltage_max_V: 417.8
   mass_kg_ref: 130
   specific_heat_J_per_kgK: 650
+supercap:                     # Table 6.6 (EMHSP-0051C0-340R0), used with storage: supercap
+  capacitance_F: 51
+  voltage_max_V: 340
+  resistance_ohm_ref: 0.0245
+  max_current_A: 700          # I_DIS = I_CH (assumed in the thesis)
+  mass_kg_ref: 384
+  reference_capacitance_F: 51
 egu:                          # Table 5.6, Fig. 5.6 b
   max_power_kW: 160           # section 6.1 reference configuration
   efficiency_table: egu_efficiency.csv

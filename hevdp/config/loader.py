@@ -12,6 +12,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError
+from ..resources import bundled, bundled_config, reference_vehicle_path
 from .schema import Scenario, VehicleConfig
 
 
@@ -83,6 +84,8 @@ def set_dotted(data: dict, parts: list[str], value: Any, origin: str) -> None:
 
 
 def _resolve_vehicle(raw: dict, scenario_path: Path) -> dict:
+    """Merge ``vehicle.base`` (relative to the scenario's folder, else to the bundled
+    ``configs/``) under the scenario's vehicle keys."""
     veh = raw.get("vehicle")
     if veh is None:
         return raw
@@ -92,6 +95,8 @@ def _resolve_vehicle(raw: dict, scenario_path: Path) -> dict:
     if base is None:
         return raw
     base_path = (scenario_path.parent / base).resolve()
+    if not base_path.is_file() and not Path(base).is_absolute() and bundled("configs", base).is_file():
+        base_path = bundled("configs", base)
     base_data = _read_yaml(base_path)
     _validate(VehicleConfig, base_data, base_path, prefix="")
     merged = deep_merge(base_data, {k: v for k, v in veh.items() if k != "base"})
@@ -161,15 +166,30 @@ def _validate(model: type[BaseModel], data: dict, origin: Path | str, prefix: st
 
 
 def load_scenario(path: str | Path, overrides: list[str] | None = None) -> LoadedScenario:
-    """Read, merge the vehicle base file, apply ``--set`` overrides, validate."""
+    """Read, merge the vehicle base file, apply ``--set`` overrides, validate. A name that is
+    not a file but a bundled scenario (``reference``) loads that one."""
     path = Path(path)
-    raw = _read_yaml(path)
-    raw = _resolve_vehicle(raw, path)
-    for text in overrides or []:
-        parts, value = parse_override(text)
+    if not path.is_file() and bundled_config(str(path)) is not None:
+        path = bundled_config(str(path))
+    return load_scenario_data(_read_yaml(path), path, overrides)
+
+
+def load_scenario_data(raw: dict, path: str | Path, overrides: list[str] | dict[str, Any] | None = None) -> LoadedScenario:
+    """A scenario from a mapping; ``path`` is the file it stands for (errors name it, relative
+    ``vehicle.base``, table and cycle paths resolve against its folder). ``overrides``: dotted
+    ``key=value`` texts (values parsed as YAML) or a mapping of dotted keys to values."""
+    path = Path(path)
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of keys, got {type(raw).__name__}")
+    raw = _resolve_vehicle(copy.deepcopy(raw), path)
+    if isinstance(overrides, dict):
+        items = [(str(k).split("."), v, f"override {k}={v!r}") for k, v in overrides.items()]
+    else:
+        items = [(*parse_override(t), f"--set {t}") for t in overrides or []]
+    for parts, value, where in items:
         if parts[0] == "sweep" and len(parts) > 2:  # sweep keys are dotted paths themselves
             parts = ["sweep", ".".join(parts[1:])]
-        set_dotted(raw, parts, value, f"--set {text}")
+        set_dotted(raw, parts, value, where)
     origin = f"{path} (with --set overrides)" if overrides else path
     scenario = _validate(Scenario, raw, origin)
     return LoadedScenario(scenario, path.resolve(), path.resolve().parent)
@@ -184,10 +204,8 @@ def apply_overrides(scenario: Scenario, assignments: dict[str, Any], origin: str
 
 
 def default_vehicle_path() -> Path:
-    """``configs/vehicles/series_bus.yaml`` of the project (the reference bus)."""
-    here = Path(__file__).resolve().parents[2] / "configs" / "vehicles" / "series_bus.yaml"
-    cwd = Path.cwd() / "configs" / "vehicles" / "series_bus.yaml"
-    return cwd if cwd.is_file() else here
+    """The packaged reference bus (``configs/vehicles/series_bus.yaml``)."""
+    return reference_vehicle_path()
 
 
 def load_vehicle(path: str | Path | None = None) -> tuple[VehicleConfig, Path]:

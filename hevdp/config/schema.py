@@ -3,7 +3,10 @@ a valid range; unknown keys are errors."""
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any, Literal
+
+import yaml
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -14,31 +17,31 @@ class _Strict(BaseModel):
 
 # --------------------------------------------------------------------------- vehicle
 class BodyConfig(_Strict):
-    mass_kg: float = Field(18900.0, gt=0, le=1e5, description="total mass at the mass-reference sizes (Table 5.1), kg")
-    drag_coefficient: float = Field(0.9, gt=0, le=3, description="c_w (Table 5.1)")
-    frontal_area_m2: float = Field(8.1, gt=0, le=30, description="A (Table 5.1), m^2")
-    rolling_resistance: float = Field(0.007, ge=0, le=0.1, description="f_r (Table 5.2)")
-    air_density_kg_m3: float = Field(1.2, gt=0, le=2, description="air density, kg/m^3 (assumption)")
-    rotating_mass_factor: float = Field(1.0, ge=1, le=2, description="equivalent-mass factor for rotating inertia")
-    max_speed_kmh: float = Field(80.0, gt=0, le=300, description="v_max (Table 5.1), km/h")
+    mass_kg: float = Field(gt=0, le=1e5, description="total mass at the mass-reference sizes (Table 5.1), kg")
+    drag_coefficient: float = Field(gt=0, le=3, description="c_w (Table 5.1)")
+    frontal_area_m2: float = Field(gt=0, le=30, description="A (Table 5.1), m^2")
+    rolling_resistance: float = Field(ge=0, le=0.1, description="f_r (Table 5.2)")
+    air_density_kg_m3: float = Field(gt=0, le=2, description="air density, kg/m^3 (assumption)")
+    rotating_mass_factor: float = Field(ge=1, le=2, description="equivalent-mass factor for rotating inertia")
+    max_speed_kmh: float = Field(gt=0, le=300, description="v_max (Table 5.1), km/h")
 
 
 class DrivetrainConfig(_Strict):
-    gear_ratio: float = Field(21.2, gt=0, le=100, description="i_g (Table 5.2, eq. 5.1)")
-    gear_efficiency: float = Field(0.92, gt=0, le=1, description="eta_g (Table 5.2)")
-    wheel_radius_m: float = Field(0.45, gt=0, le=2, description="r (Table 5.2), m")
+    gear_ratio: float = Field(gt=0, le=100, description="i_g (Table 5.2, eq. 5.1)")
+    gear_efficiency: float = Field(gt=0, le=1, description="eta_g (Table 5.2)")
+    wheel_radius_m: float = Field(gt=0, le=2, description="r (Table 5.2), m")
 
 
 class MotorConfig(_Strict):
-    count: int = Field(2, ge=1, le=8, description="N_EM (Table 5.3)")
-    loss_map: str = Field("motor_loss_map.csv", description="S1 loss-map table (speed_rpm, torque_Nm, loss_W)")
-    loss_map_continuous_torque_Nm: float = Field(400.0, gt=0, description="continuous torque of the mapped machine, Nm")
-    continuous_torque_Nm: float = Field(400.0, gt=0, le=5000, description="M_cont,max (Table 5.3), Nm")
-    max_torque_Nm: float = Field(600.0, gt=0, le=20000, description="S2 (overload) torque M_max, Nm")
-    corner_speed_rpm: float = Field(3120.0, gt=0, description="n_cor (Table 5.3), rpm")
-    max_speed_rpm: float = Field(10000.0, gt=0, le=50000, description="n_max (Table 5.3), rpm")
-    voltage_drop_share: float = Field(0.10, ge=0, lt=1, description="electrical share of rated losses, dU/U (6.3.1)")
-    nominal_voltage_V: float = Field(360.0, gt=0, le=2000, description="U_NOM of the voltage-dependent envelope (Table 6.3), V")
+    count: int = Field(ge=1, le=8, description="N_EM (Table 5.3)")
+    loss_map: str = Field(description="S1 loss-map table (speed_rpm, torque_Nm, loss_W)")
+    loss_map_continuous_torque_Nm: float = Field(gt=0, description="continuous torque of the mapped machine, Nm")
+    continuous_torque_Nm: float = Field(gt=0, le=5000, description="M_cont,max (Table 5.3), Nm")
+    max_torque_Nm: float = Field(gt=0, le=20000, description="S2 (overload) torque M_max, Nm")
+    corner_speed_rpm: float = Field(gt=0, description="n_cor (Table 5.3), rpm")
+    max_speed_rpm: float = Field(gt=0, le=50000, description="n_max (Table 5.3), rpm")
+    voltage_drop_share: float = Field(ge=0, lt=1, description="electrical share of rated losses, dU/U (6.3.1)")
+    nominal_voltage_V: float = Field(gt=0, le=2000, description="U_NOM of the voltage-dependent envelope (Table 6.3), V")
 
     @model_validator(mode="after")
     def _check(self):
@@ -50,23 +53,23 @@ class MotorConfig(_Strict):
 
 
 class PowerElectronicsConfig(_Strict):
-    efficiency_table: str = Field("pe_efficiency.csv", description="table power_fraction, efficiency (Fig. 5.5)")
-    max_power_kW: float = Field(200.0, gt=0, le=5000, description="P_PE,max per motor (Table 5.5), kW")
+    efficiency_table: str = Field(description="table power_fraction, efficiency (Fig. 5.5)")
+    max_power_kW: float = Field(gt=0, le=5000, description="P_PE,max per motor (Table 5.5), kW")
 
 
 class BatteryConfig(_Strict):
-    capacity_Ah: float = Field(40.0, gt=0, le=2000, description="C_BAT (Table 5.4), Ah")
-    cells_in_series: int = Field(96, ge=1, le=1000, description="N_CELLS (Table 5.4)")
-    ocv_table: str = Field("battery_ocv.csv", description="cell OCV table soc, ocv_V")
-    resistance_ohm_ref: float = Field(0.1344, gt=0, le=10, description="pack resistance at reference_capacity_Ah, ohm (Table 5.4)")
-    reference_capacity_Ah: float = Field(40.0, gt=0, description="capacity at which resistance and mass are given, Ah")
-    max_discharge_C: float = Field(10.0, gt=0, le=100, description="C_DIS (Table 5.4), 1/h")
-    max_charge_C: float = Field(3.0, gt=0, le=100, description="C_CH (Table 5.4), 1/h")
-    voltage_min_V: float = Field(270.3, gt=0, description="U_min terminal (Table 5.4), V")
-    voltage_nominal_V: float = Field(360.0, gt=0, description="U_NOM (Table 5.4), V")
-    voltage_max_V: float = Field(417.8, gt=0, description="U_max terminal = maximum OCV (Table 5.4), V")
-    mass_kg_ref: float = Field(130.0, gt=0, description="pack mass at reference_capacity_Ah (Table 5.4), kg")
-    specific_heat_J_per_kgK: float = Field(650.0, gt=0, description="c_p (Table 5.4), J/(kg K)")
+    capacity_Ah: float = Field(gt=0, le=2000, description="C_BAT (Table 5.4), Ah")
+    cells_in_series: int = Field(ge=1, le=1000, description="N_CELLS (Table 5.4)")
+    ocv_table: str = Field(description="cell OCV table soc, ocv_V")
+    resistance_ohm_ref: float = Field(gt=0, le=10, description="pack resistance at reference_capacity_Ah, ohm (Table 5.4)")
+    reference_capacity_Ah: float = Field(gt=0, description="capacity at which resistance and mass are given, Ah")
+    max_discharge_C: float = Field(gt=0, le=100, description="C_DIS (Table 5.4), 1/h")
+    max_charge_C: float = Field(gt=0, le=100, description="C_CH (Table 5.4), 1/h")
+    voltage_min_V: float = Field(gt=0, description="U_min terminal (Table 5.4), V")
+    voltage_nominal_V: float = Field(gt=0, description="U_NOM (Table 5.4), V")
+    voltage_max_V: float = Field(gt=0, description="U_max terminal = maximum OCV (Table 5.4), V")
+    mass_kg_ref: float = Field(gt=0, description="pack mass at reference_capacity_Ah (Table 5.4), kg")
+    specific_heat_J_per_kgK: float = Field(gt=0, description="c_p (Table 5.4), J/(kg K)")
 
     @model_validator(mode="after")
     def _check(self):
@@ -78,47 +81,72 @@ class BatteryConfig(_Strict):
 class SupercapConfig(_Strict):
     """Supercapacitor storage (thesis 6.3.3, Table 6.6), used when ``vehicle.storage: supercap``."""
 
-    capacitance_F: float = Field(51.0, gt=0, le=1e5, description="C_SC, F")
-    voltage_max_V: float = Field(340.0, gt=0, le=2000, description="U_max, V")
-    resistance_ohm_ref: float = Field(0.0245, gt=0, le=10, description="R_SC at reference_capacitance_F, ohm")
-    max_current_A: float = Field(700.0, gt=0, le=1e4, description="I_DIS = I_CH, A")
-    mass_kg_ref: float = Field(384.0, gt=0, description="mass at reference_capacitance_F, kg")
-    reference_capacitance_F: float = Field(51.0, gt=0, description="capacitance at which R and mass are given, F")
+    capacitance_F: float = Field(gt=0, le=1e5, description="C_SC, F")
+    voltage_max_V: float = Field(gt=0, le=2000, description="U_max, V")
+    resistance_ohm_ref: float = Field(gt=0, le=10, description="R_SC at reference_capacitance_F, ohm")
+    max_current_A: float = Field(gt=0, le=1e4, description="I_DIS = I_CH, A")
+    mass_kg_ref: float = Field(gt=0, description="mass at reference_capacitance_F, kg")
+    reference_capacitance_F: float = Field(gt=0, description="capacitance at which R and mass are given, F")
 
 
 class EGUConfig(_Strict):
-    max_power_kW: float = Field(160.0, gt=0, le=5000, description="P_EGU,max electrical, kW")
-    efficiency_table: str = Field("egu_efficiency.csv", description="table power_fraction, efficiency (Fig. 5.6 b)")
-    efficiency_scale: float = Field(1.0, gt=0, le=2, description="calibration factor on the efficiency curve")
-    idle_fuel_fraction: float = Field(0.0095, ge=0, le=0.5, description="idle fuel rate / full-load fuel rate")
-    fuel_density_kg_per_L: float = Field(0.832, gt=0.5, le=1.2, description="diesel density, kg/l")
-    fuel_lhv_MJ_per_kg: float = Field(42.8, gt=10, le=60, description="diesel lower heating value, MJ/kg")
-    mass_kg_ref: float = Field(440.0, gt=0, description="mass at reference_power_kW (Table 5.6), kg")
-    reference_power_kW: float = Field(200.0, gt=0, description="reference size of Table 5.6, kW")
+    max_power_kW: float = Field(gt=0, le=5000, description="P_EGU,max electrical, kW")
+    efficiency_table: str = Field(description="table power_fraction, efficiency (Fig. 5.6 b)")
+    efficiency_scale: float = Field(gt=0, le=2, description="calibration factor on the efficiency curve")
+    idle_fuel_fraction: float = Field(ge=0, le=0.5, description="idle fuel rate / full-load fuel rate")
+    fuel_density_kg_per_L: float = Field(gt=0.5, le=1.2, description="diesel density, kg/l")
+    fuel_lhv_MJ_per_kg: float = Field(gt=10, le=60, description="diesel lower heating value, MJ/kg")
+    mass_kg_ref: float = Field(gt=0, description="mass at reference_power_kW (Table 5.6), kg")
+    reference_power_kW: float = Field(gt=0, description="reference size of Table 5.6, kW")
 
 
 class AuxiliariesConfig(_Strict):
-    power_kW: float = Field(10.0, ge=0, le=500, description="P_AUX constant (section 6.1), kW")
+    power_kW: float = Field(ge=0, le=500, description="P_AUX constant (section 6.1), kW")
 
 
 class MassReferenceConfig(_Strict):
-    capacity_Ah: float = Field(40.0, gt=0, description="battery size at which body.mass_kg holds, Ah")
-    egu_power_kW: float = Field(160.0, gt=0, description="EGU size at which body.mass_kg holds, kW")
+    capacity_Ah: float = Field(gt=0, description="battery size at which body.mass_kg holds, Ah")
+    egu_power_kW: float = Field(gt=0, description="EGU size at which body.mass_kg holds, kW")
+
+
+@lru_cache(maxsize=1)
+def reference_vehicle_data() -> dict:
+    """The reference bus as written in the packaged vehicle file (``configs/vehicles/
+    series_bus.yaml``): the one place where its values, and their sources, are given."""
+    from ..resources import reference_vehicle_path
+
+    path = reference_vehicle_path()
+    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: the reference vehicle file must be a mapping")
+    return data
 
 
 class VehicleConfig(_Strict):
-    name: str = Field("series_bus", description="vehicle name")
+    """A vehicle. Keys it does not give are the reference bus's (``reference_vehicle_data``):
+    the component sections carry no default values of their own."""
+
+    name: str = Field(description="vehicle name")
     description: str = ""
-    body: BodyConfig = BodyConfig()
-    drivetrain: DrivetrainConfig = DrivetrainConfig()
-    motor: MotorConfig = MotorConfig()
-    power_electronics: PowerElectronicsConfig = PowerElectronicsConfig()
-    storage: Literal["battery", "supercap"] = Field("battery", description="electrical storage")
-    battery: BatteryConfig = BatteryConfig()
-    supercap: SupercapConfig = SupercapConfig()
-    egu: EGUConfig = EGUConfig()
-    auxiliaries: AuxiliariesConfig = AuxiliariesConfig()
-    mass_reference: MassReferenceConfig = MassReferenceConfig()
+    body: BodyConfig
+    drivetrain: DrivetrainConfig
+    motor: MotorConfig
+    power_electronics: PowerElectronicsConfig
+    storage: Literal["battery", "supercap"] = Field(description="electrical storage: battery, or the supercap section")
+    battery: BatteryConfig
+    supercap: SupercapConfig
+    egu: EGUConfig
+    auxiliaries: AuxiliariesConfig
+    mass_reference: MassReferenceConfig
+
+    @model_validator(mode="before")
+    @classmethod
+    def _on_reference_bus(cls, data):
+        if not isinstance(data, dict):
+            return data
+        from .loader import deep_merge
+
+        return deep_merge(reference_vehicle_data(), data)
 
 
 # --------------------------------------------------------------------------- scenario
@@ -297,13 +325,12 @@ class StudyConfig(_Strict):
 class OutputConfig(_Strict):
     dir: str | None = Field(None, description="output folder; default results/<scenario name>")
     plots: bool = Field(True, description="write PNG figures")
-    trajectories: bool = Field(True, description="write per-case trajectories")
 
 
 class Scenario(_Strict):
     name: str = Field(..., pattern=r"^[A-Za-z0-9_.-]+$", description="scenario name (output folder name)")
     description: str = ""
-    vehicle: VehicleConfig = VehicleConfig()
+    vehicle: VehicleConfig = Field(default_factory=lambda: VehicleConfig(), description="the vehicle; keys not given are the reference bus's")
     cycle: CycleConfig = CycleConfig()
     objective: ObjectiveConfig = ObjectiveConfig()
     solver: SolverConfig = SolverConfig()

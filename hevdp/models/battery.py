@@ -22,16 +22,16 @@ import numpy as np
 class Battery:
     ocv_soc: np.ndarray = field(repr=False)      # SOC grid of the cell OCV table
     ocv_cell_V: np.ndarray = field(repr=False)   # cell open-circuit voltage
-    capacity_Ah: float = 40.0                    # C_BAT (scalable)
-    cells_in_series: int = 96                    # N_CELLS
-    resistance_ohm_ref: float = 0.1344           # pack R_BAT at the reference capacity
-    reference_capacity_Ah: float = 40.0
-    max_discharge_C: float = 10.0                # C_DIS (1/h)
-    max_charge_C: float = 3.0                    # C_CH (1/h)
-    voltage_min_V: float = 270.3                 # U_min (terminal)
-    voltage_max_V: float = 417.8                 # U_max (terminal, = maximum OCV)
-    mass_kg_ref: float = 130.0                   # m_bat at the reference capacity
-    specific_heat_J_per_kgK: float = 650.0       # c_p
+    capacity_Ah: float                           # C_BAT (scalable)
+    cells_in_series: int                         # N_CELLS
+    resistance_ohm_ref: float                    # pack R_BAT at the reference capacity
+    reference_capacity_Ah: float
+    max_discharge_C: float                       # C_DIS (1/h)
+    max_charge_C: float                          # C_CH (1/h)
+    voltage_min_V: float                         # U_min (terminal)
+    voltage_max_V: float                         # U_max (terminal, = maximum OCV)
+    mass_kg_ref: float                           # m_bat at the reference capacity
+    specific_heat_J_per_kgK: float               # c_p
 
     @property
     def resistance_ohm(self) -> float:

@@ -17,13 +17,13 @@ import numpy as np
 class EngineGeneratorUnit:
     power_fraction: np.ndarray = field(repr=False)   # P_EGU / P_EGU,max of the table
     efficiency: np.ndarray = field(repr=False)       # best electrical efficiency (fuel LHV basis)
-    max_power_W: float = 160e3                       # P_EGU,max
-    efficiency_scale: float = 1.0                    # calibration factor s
-    idle_fuel_fraction: float = 0.0095                 # idle fuel rate / full-load fuel rate
-    fuel_density_kg_per_L: float = 0.832             # rho (assumption, EN 590 range)
-    fuel_lhv_J_per_kg: float = 42.8e6                # H_l (assumption)
-    mass_kg_ref: float = 440.0                       # m_EGU at the reference power
-    reference_power_W: float = 200e3                 # reference size of Table 5.6
+    max_power_W: float                               # P_EGU,max
+    efficiency_scale: float                          # calibration factor s
+    idle_fuel_fraction: float                          # idle fuel rate / full-load fuel rate
+    fuel_density_kg_per_L: float                     # rho (assumption, EN 590 range)
+    fuel_lhv_J_per_kg: float                         # H_l (assumption)
+    mass_kg_ref: float                               # m_EGU at the reference power
+    reference_power_W: float                         # reference size of Table 5.6
 
     @property
     def mass_kg(self) -> float:

@@ -86,12 +86,12 @@ class TractionMotor:
     """One traction motor (Table 5.3, section 6.3.1); the bus has ``count`` of them."""
 
     loss_map: LossMap = field(repr=False)
-    count: int = 2                        # N_EM
-    continuous_torque_Nm: float = 400.0   # M_cont,max (scalable)
-    max_torque_Nm: float = 600.0          # S2 torque M_max (overload), >= continuous
-    corner_speed_rpm: float = 3120.0      # n_cor (S1)
-    max_speed_rpm: float = 10000.0        # n_max
-    voltage_drop_share: float = 0.10      # electrical share of the rated losses -> dU/U (6.3.1)
+    count: int                            # N_EM
+    continuous_torque_Nm: float           # M_cont,max (scalable)
+    max_torque_Nm: float                  # S2 torque M_max (overload), >= continuous
+    corner_speed_rpm: float               # n_cor (S1)
+    max_speed_rpm: float                  # n_max
+    voltage_drop_share: float             # electrical share of the rated losses -> dU/U (6.3.1)
 
     @property
     def scale(self) -> float:

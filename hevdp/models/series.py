@@ -31,9 +31,9 @@ class SeriesBus:
     pe: PowerElectronics
     battery: Battery
     egu: EngineGeneratorUnit
-    aux_power_W: float = 10e3                 # P_AUX
-    mass_ref_capacity_Ah: float = 40.0        # sizes at which body.mass_kg holds
-    mass_ref_egu_power_W: float = 160e3
+    aux_power_W: float                        # P_AUX
+    mass_ref_capacity_Ah: float               # sizes at which body.mass_kg holds
+    mass_ref_egu_power_W: float
     mass_ref_storage_kg: float | None = None  # storage mass behind body.mass_kg (None: the battery at mass_ref_capacity_Ah)
 
     @property

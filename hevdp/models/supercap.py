@@ -19,12 +19,12 @@ from .battery import Battery
 
 @dataclass(frozen=True)
 class Supercap:
-    capacitance_F: float = 51.0               # C (Table 6.6, EMHSP-0051C0-340R0)
-    voltage_max_V: float = 340.0              # U_max
-    resistance_ohm_ref: float = 0.0245        # R_SC at the reference capacitance
-    max_current_A: float = 700.0              # I_DIS = I_CH (assumed in the thesis)
-    mass_kg_ref: float = 384.0                # m_sc at the reference capacitance
-    reference_capacitance_F: float = 51.0
+    capacitance_F: float                      # C (Table 6.6, EMHSP-0051C0-340R0)
+    voltage_max_V: float                      # U_max
+    resistance_ohm_ref: float                 # R_SC at the reference capacitance
+    max_current_A: float                      # I_DIS = I_CH (assumed in the thesis)
+    mass_kg_ref: float                        # m_sc at the reference capacitance
+    reference_capacitance_F: float
     voltage_min_V: float = 1.0                # terminal voltage floor (A: the inverter needs some voltage)
 
     @property

@@ -19,22 +19,22 @@ GRAVITY_M_S2 = 9.81
 class Body:
     """Bus body (Table 5.1) with the mass scaling of section 5.1.1 / 6.2.1."""
 
-    mass_kg: float = 18900.0             # total mass in the reference configuration (Table 5.1)
-    drag_coefficient: float = 0.9        # c_w (Table 5.1)
-    frontal_area_m2: float = 8.1         # A (Table 5.1)
-    rolling_resistance: float = 0.007    # f_r (Table 5.2)
-    air_density_kg_m3: float = 1.2       # rho: assumption (docs/models.md)
-    rotating_mass_factor: float = 1.0    # equivalent-mass factor for rotating inertia (assumption)
-    max_speed_kmh: float = 80.0          # v_max (Table 5.1)
+    mass_kg: float                       # total mass in the reference configuration (Table 5.1)
+    drag_coefficient: float              # c_w (Table 5.1)
+    frontal_area_m2: float               # A (Table 5.1)
+    rolling_resistance: float            # f_r (Table 5.2)
+    air_density_kg_m3: float             # rho: assumption (docs/models.md)
+    rotating_mass_factor: float          # equivalent-mass factor for rotating inertia (assumption)
+    max_speed_kmh: float                 # v_max (Table 5.1)
 
 
 @dataclass(frozen=True)
 class Drivetrain:
     """Single-ratio gearbox and kinematic tyre (Table 5.2, eq. 5.1)."""
 
-    gear_ratio: float = 21.2             # i_g
-    gear_efficiency: float = 0.92        # eta_g, same in both directions
-    wheel_radius_m: float = 0.45         # r
+    gear_ratio: float                    # i_g
+    gear_efficiency: float               # eta_g, same in both directions
+    wheel_radius_m: float                # r
 
 
 @dataclass(frozen=True)
