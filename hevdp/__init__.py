@@ -1,5 +1,14 @@
 """hevdp — globally optimal energy management and sizing of hybrid electric vehicles by
-deterministic dynamic programming (DP) with iterative refinement (IDP)."""
+deterministic dynamic programming (DP) with iterative refinement (IDP).
+
+The public API (docs/api.md)::
+
+    import hevdp
+    sc = hevdp.load_scenario("reference", {"cycle.name": "manhattan"})
+    sol = hevdp.solve(sc)                 # one case: sol.fuel_L, sol.trajectory, sol.passes
+    res = hevdp.run(sc, "results/x")      # the study: res.summary, res.trajectory(cycle=...)
+    res = hevdp.load_results("results/x")
+"""
 
 from importlib.metadata import PackageNotFoundError, version as _version
 
@@ -8,4 +17,12 @@ try:
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+from .api import HevdpWarning, Results, Solution, load_results, load_scenario, run, solve  # noqa: E402
+from .config.loader import LoadedScenario  # noqa: E402
+from .config.schema import Scenario  # noqa: E402
+from .errors import ConfigError, CycleError, InfeasibleError, InputError  # noqa: E402
+
+__all__ = [
+    "__version__", "load_scenario", "run", "solve", "load_results", "Results", "Solution", "Scenario",
+    "LoadedScenario", "HevdpWarning", "InputError", "ConfigError", "CycleError", "InfeasibleError",
+]

@@ -27,7 +27,7 @@ class LoadedScenario:
 
 
 def dump_yaml(model: BaseModel) -> str:
-    return yaml.safe_dump(model.model_dump(mode="json"), sort_keys=False, default_flow_style=None, width=100)
+    return yaml.safe_dump(model.model_dump(mode="json"), sort_keys=False, default_flow_style=None, width=1 << 30)  # no line wrapping
 
 
 def _read_yaml(path: Path) -> dict:
@@ -190,7 +190,7 @@ def load_scenario_data(raw: dict, path: str | Path, overrides: list[str] | dict[
         if parts[0] == "sweep" and len(parts) > 2:  # sweep keys are dotted paths themselves
             parts = ["sweep", ".".join(parts[1:])]
         set_dotted(raw, parts, value, where)
-    origin = f"{path} (with --set overrides)" if overrides else path
+    origin = (f"{path} (with {'' if isinstance(overrides, dict) else '--set '}overrides)") if overrides else path
     scenario = _validate(Scenario, raw, origin)
     return LoadedScenario(scenario, path.resolve(), path.resolve().parent)
 

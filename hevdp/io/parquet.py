@@ -1,10 +1,14 @@
-"""Parquet output: atomic writes (temp file + rename) with the resolved scenario and the
-hevdp version in the file metadata."""
+"""Parquet output: atomic writes (temp file + rename). Each file stands alone: its metadata
+holds the resolved scenario, the hevdp version, the git commit of the source (when it runs from
+a checkout), the numpy and numba versions and the unit of every column."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
+import subprocess
+from functools import lru_cache
 from pathlib import Path
 
 import pandas as pd
@@ -16,6 +20,70 @@ from .. import __version__
 META_SCENARIO = b"hevdp.scenario"
 META_VERSION = b"hevdp.version"
 META_EXTRA = b"hevdp.extra"
+META_ENV = b"hevdp.environment"   # JSON: git commit, numpy, numba, python versions
+META_UNITS = b"hevdp.units"       # JSON: column -> unit ("1": dimensionless)
+
+# unit of a column from its name's suffix (longest first); numeric columns without one are
+# dimensionless ("1": SOC, efficiencies, counts, ratios), text columns have no unit
+_SUFFIX_UNITS = [
+    ("_L_per_100km", "L/(100 km)"), ("_L_per_h", "L/h"), ("_L_per_s", "L/s"), ("_per_s", "1/s"),
+    ("_EUR_per_kWh", "EUR/kWh"), ("_EUR_per_kW", "EUR/kW"), ("_EUR_per_L", "EUR/L"), ("_EUR", "EUR"),
+    ("_J_per_mol", "J/mol"), ("_kWh", "kWh"), ("_kW", "kW"), ("_W", "W"), ("_kmh", "km/h"), ("_km", "km"),
+    ("_Ah", "Ah"), ("_A", "A"), ("_V", "V"), ("_ohm", "ohm"), ("_Nm", "N m"), ("_rpm", "rpm"),
+    ("_degC", "degC"), ("_K", "K"), ("_F", "F"), ("_kg", "kg"), ("_s", "s"), ("_h", "h"),
+    ("_L", "L"), ("_m", "m"),
+]
+_NAMED_UNITS = {
+    "cost_objective": "objective units: L (fuel) or L + beta I^2/1e5 (cost, eq. 6.4)",
+    "soc_step_final": "1", "hours_per_year": "h/year", "life_years": "year",
+}
+
+
+def column_unit(name: str, dtype) -> str | None:
+    """The unit of a column (by its name's suffix; see ``_SUFFIX_UNITS``)."""
+    if name in _NAMED_UNITS:
+        return _NAMED_UNITS[name]
+    base = name.rsplit(".", 1)[-1]
+    if base.endswith("_C"):   # a temperature, else a C-rate (current / capacity)
+        return "degC" if "temperature" in base else "1/h"
+    for suffix, unit in _SUFFIX_UNITS:
+        if base.endswith(suffix):
+            return unit
+    if re.match(r"^soc_(iteration|end_rep|start|end)", base):
+        return "1"
+    return "1" if pd.api.types.is_numeric_dtype(dtype) or pd.api.types.is_bool_dtype(dtype) else None
+
+
+@lru_cache(maxsize=1)
+def environment() -> dict:
+    """Versions behind a result: hevdp, its git commit (a source checkout only), numpy, numba."""
+    import platform
+
+    import numba
+    import numpy
+
+    env = {"hevdp": __version__, "numpy": numpy.__version__, "numba": numba.__version__,
+           "python": platform.python_version()}
+    src = Path(__file__).resolve().parents[2]
+    if (src / ".git").exists():
+        try:
+            r = subprocess.run(["git", "-C", str(src), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+            if r.returncode == 0:
+                env["git_commit"] = r.stdout.strip()
+                dirty = subprocess.run(["git", "-C", str(src), "status", "--porcelain", "--untracked-files=no"],
+                                       capture_output=True, text=True, timeout=10)
+                env["git_dirty"] = bool(dirty.stdout.strip())
+        except (OSError, subprocess.SubprocessError):
+            pass
+    return env
+
+
+def with_case_columns(df: pd.DataFrame, case_id: str, cycle: str) -> pd.DataFrame:
+    """A case's trajectory with its ``cycle`` and ``case_id`` as the first columns."""
+    df = df.drop(columns=[c for c in ("cycle", "case_id") if c in df.columns])
+    df.insert(0, "case_id", case_id)
+    df.insert(0, "cycle", cycle)
+    return df
 
 
 def write_parquet(df: pd.DataFrame, path: Path, scenario_yaml: str, extra: dict | None = None) -> Path:
@@ -25,6 +93,9 @@ def write_parquet(df: pd.DataFrame, path: Path, scenario_yaml: str, extra: dict 
     meta = dict(table.schema.metadata or {})
     meta[META_SCENARIO] = scenario_yaml.encode()
     meta[META_VERSION] = __version__.encode()
+    meta[META_ENV] = json.dumps(environment()).encode()
+    units = {c: u for c in df.columns if (u := column_unit(str(c), df[c].dtype)) is not None}
+    meta[META_UNITS] = json.dumps(units).encode()
     if extra:
         meta[META_EXTRA] = json.dumps(extra, default=float).encode()
     table = table.replace_schema_metadata(meta)
@@ -37,6 +108,7 @@ def write_parquet(df: pd.DataFrame, path: Path, scenario_yaml: str, extra: dict 
 def read_metadata(path: Path) -> dict:
     meta = pq.read_schema(path).metadata or {}
     out = {"scenario": meta.get(META_SCENARIO, b"").decode(), "version": meta.get(META_VERSION, b"").decode()}
-    if META_EXTRA in meta:
-        out["extra"] = json.loads(meta[META_EXTRA])
+    for key, name in ((META_EXTRA, "extra"), (META_ENV, "environment"), (META_UNITS, "units")):
+        if key in meta:
+            out[name] = json.loads(meta[key])
     return out

@@ -26,10 +26,15 @@ def reference_case(case: Case, base_dir: Path):
     sc = case.scenario
     bus, cc = case_setup(sc, base_dir)
     res = solve_case(sc, bus, cc)
+    return res.summary() | {"feasible": True}, trajectory_with_passes(res)
+
+
+def trajectory_with_passes(res) -> pd.DataFrame:
+    """A case's trajectory with the SOC of every IDP pass (``soc_iteration_<k>``, Fig. 6.3)."""
     traj = res.trajectory()
     for k, s in enumerate(res.result.iterations):
         traj[f"soc_iteration_{k + 1}"] = s.x[:-1]
-    return res.summary() | {"feasible": True}, traj
+    return traj
 
 
 def run_reference(ls: LoadedScenario, out: Path, only: list[str] | None, progress: Progress, warn=print,

@@ -33,7 +33,7 @@ from .. import __version__
 from ..config.loader import LoadedScenario, apply_overrides, dump_yaml
 from ..config.schema import Scenario
 from ..errors import InfeasibleError
-from ..io.parquet import read_metadata, write_parquet
+from ..io.parquet import read_metadata, with_case_columns, write_parquet
 from .common import resolve_cycles
 
 
@@ -121,6 +121,7 @@ def _run_one(fn: CaseFn, case: Case, base_dir: str, out: str, threads: int):
         yaml_text = dump_yaml(case.scenario)
         extra = {"fingerprint": case.fingerprint, "case_id": case.case_id, "assignments": case.assignments}
         if traj is not None:
+            traj = with_case_columns(traj, case.case_id, str(row.get("cycle", Path(case.scenario.cycle.names[0]).stem)))
             write_parquet(traj, Path(out) / "cases" / f"case={case.case_id}" / "part.parquet", yaml_text, extra)
         write_parquet(pd.DataFrame([row]), Path(out) / "rows" / f"case={case.case_id}.parquet", yaml_text, extra)
         return case.case_id, row, None

@@ -1,0 +1,233 @@
+"""The public Python API of hevdp (re-exported by ``hevdp/__init__.py``; see docs/api.md).
+
+    import hevdp
+    sc = hevdp.load_scenario("reference", {"cycle.name": "manhattan", "vehicle.battery.capacity_Ah": 60})
+    sol = hevdp.solve(sc)                       # one case in memory: fuel, trajectory, IDP passes
+    res = hevdp.run(sc, "results/ref60")        # the scenario's study, written to a folder
+    res = hevdp.load_results("results/ref60")   # a finished output folder, read back
+
+The command line (``hevdp run``, ``hevdp validate``) is a thin layer over these functions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tempfile
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import pandas as pd
+
+from .config.loader import LoadedScenario, load_scenario_data
+from .config.loader import load_scenario as _load_file
+from .config.schema import Scenario
+from .errors import ConfigError
+
+Progress = Callable[[str, float], None]   # (message, fraction of the study done)
+Overrides = Mapping[str, Any] | Sequence[str] | None
+
+# the studies whose case is the one-state SOC problem of fuel_optimal.solve_case
+SOLVABLE_KINDS = ("reference", "periodic", "cost_optimal", "sizing_sources")
+
+
+class HevdpWarning(UserWarning):
+    """A study's notice (a skipped cycle, a case already done) when no ``warn`` is given."""
+
+
+def _warn(message: str) -> None:
+    warnings.warn(message, HevdpWarning, stacklevel=3)
+
+
+def load_scenario(source: str | Path | Mapping | Scenario | LoadedScenario, overrides: Overrides = None,
+                  *, base_dir: str | Path | None = None) -> LoadedScenario:
+    """A validated scenario from a YAML file, a bundled scenario's name (``"reference"``), a
+    mapping (the YAML's structure) or a ``Scenario``. ``overrides``: ``{"dotted.key": value}``
+    or ``["dotted.key=value", ...]`` (values parsed as YAML, like ``--set``). A mapping's
+    relative paths (``vehicle.base``, tables, cycle files) resolve against ``base_dir``
+    (default: the current folder). Bad input raises ``ConfigError`` naming the dotted key."""
+    if isinstance(source, LoadedScenario):
+        if not overrides:
+            return source
+        return load_scenario_data(source.scenario.model_dump(mode="json"), source.path, overrides)
+    if isinstance(source, Scenario):
+        source = source.model_dump(mode="json")
+    if isinstance(source, Mapping):
+        origin = Path(base_dir) / "<mapping>" if base_dir is not None else Path("<mapping>")
+        return load_scenario_data(dict(source), origin, overrides)
+    if isinstance(overrides, Mapping):
+        ls = _load_file(source)
+        return load_scenario_data(ls.scenario.model_dump(mode="json"), ls.path, overrides)
+    return _load_file(source, list(overrides or []))
+
+
+def _loaded(scenario) -> LoadedScenario:
+    return scenario if isinstance(scenario, LoadedScenario) else load_scenario(scenario)
+
+
+# --------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class Results:
+    """A study's results: the summary (one row per case), each case's trajectory and the
+    study's other tables (e.g. ``limits`` of the start/stop study), and the scenario."""
+
+    scenario: Scenario
+    summary: pd.DataFrame
+    trajectories: Mapping[str, pd.DataFrame] = field(repr=False)   # case_id -> trajectory (read on access)
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict, repr=False)
+    path: Path | None = None                                   # the output folder (None: in memory)
+
+    @property
+    def case_ids(self) -> list[str]:
+        return list(self.trajectories)
+
+    def trajectory(self, case_id: str | None = None, *, cycle: str | None = None) -> pd.DataFrame:
+        """One case's trajectory, by case id or by cycle name (when that is unique)."""
+        if case_id is None:
+            ids = [c for c, t in self.trajectories.items() if cycle is None or t["cycle"].iloc[0] == cycle]
+            if len(ids) != 1:
+                raise KeyError(f"{len(ids)} cases match cycle={cycle!r}; pass a case_id of {self.case_ids}")
+            case_id = ids[0]
+        return self.trajectories[case_id]
+
+    def all_trajectories(self) -> pd.DataFrame:
+        """Every case's trajectory in one frame (the ``cycle`` and ``case_id`` columns tell them apart)."""
+        frames = list(self.trajectories.values())
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+    def passes(self, case_id: str | None = None, *, cycle: str | None = None) -> pd.DataFrame:
+        """The SOC trajectory of every IDP pass of a case (long form: pass, time_s, soc)."""
+        return _passes_long(self.trajectory(case_id, cycle=cycle))
+
+
+def _passes_long(traj: pd.DataFrame) -> pd.DataFrame:
+    cols = sorted((c for c in traj.columns if c.startswith("soc_iteration_")), key=lambda c: int(c.rsplit("_", 1)[1]))
+    frames = [pd.DataFrame({"pass": int(c.rsplit("_", 1)[1]), "time_s": traj["time_s"], "soc": traj[c]}) for c in cols]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["pass", "time_s", "soc"])
+
+
+def load_results(folder: str | Path) -> Results:
+    """Read a finished output folder (``hevdp run``'s or ``hevdp.run``'s) back into memory."""
+    import yaml
+
+    from .io.parquet import read_metadata
+
+    folder = Path(folder)
+    summary_path = folder / "summary.parquet"
+    if not summary_path.is_file():
+        raise ConfigError(f"{folder}: no summary.parquet (not a finished hevdp output folder)")
+    meta = read_metadata(summary_path)
+    scenario = Scenario.model_validate(yaml.safe_load(meta["scenario"]))
+    summary = pd.read_parquet(summary_path)
+    paths = {}
+    for cid in summary["case_id"] if "case_id" in summary.columns else []:
+        p = folder / "cases" / f"case={cid}" / "part.parquet"
+        if p.is_file():
+            paths[str(cid)] = p
+    tables = {p.stem: pd.read_parquet(p) for p in sorted(folder.glob("*.parquet")) if p.name != "summary.parquet"}
+    return Results(scenario, summary, _Frames(paths), tables, folder.resolve())
+
+
+class _Frames(Mapping):
+    """case_id -> trajectory, each file read when first asked for (a sweep can be large)."""
+
+    def __init__(self, paths: dict[str, Path]):
+        self._paths, self._read = paths, {}
+
+    def __getitem__(self, key: str) -> pd.DataFrame:
+        if key not in self._read:
+            self._read[key] = pd.read_parquet(self._paths[key])
+        return self._read[key]
+
+    def __iter__(self):
+        return iter(self._paths)
+
+    def __len__(self) -> int:
+        return len(self._paths)
+
+
+def run(scenario, out: str | Path | None = None, *, cycles: Sequence[str] | None = None, jobs: int | None = None,
+        progress: Progress | None = None, warn: Callable[[str], None] | None = None) -> Results:
+    """Run the scenario's study (every case of its sweep block and cycles). With ``out``, the
+    outputs are written there (summary.parquet, cases/, plots/, tables/; an interrupted run
+    resumes); without, the study runs in a temporary folder, without figures, and the results
+    are returned in memory. Raises ``InfeasibleError`` when cases fail."""
+    from .studies import registry
+
+    ls = _loaded(scenario)
+    progress = progress or (lambda msg, frac: None)
+    warn = warn or _warn
+    if out is not None:
+        registry.run_study(ls, Path(out), list(cycles) if cycles else None, progress, warn, jobs=jobs)
+        return load_results(out)
+    sc = ls.scenario.model_copy(update={"output": ls.scenario.output.model_copy(update={"plots": False})})
+    ls = dataclasses.replace(ls, scenario=sc)
+    with tempfile.TemporaryDirectory(prefix="hevdp-") as tmp:
+        registry.run_study(ls, Path(tmp), list(cycles) if cycles else None, progress, warn, jobs=jobs)
+        res = load_results(tmp)
+        return dataclasses.replace(res, trajectories=dict(res.trajectories), path=None)
+
+
+# --------------------------------------------------------------------------- one case
+@dataclass(frozen=True)
+class Solution:
+    """One solved case: its summary row, its trajectory (with ``cycle`` and ``case_id``
+    columns, as ``run`` writes it) and its IDP passes."""
+
+    scenario: Scenario
+    case_id: str
+    summary: dict
+    trajectory: pd.DataFrame = field(repr=False)
+    passes: pd.DataFrame = field(repr=False)       # per pass: cost, grid, runtime
+    case: Any = field(repr=False, default=None)    # the studies' CaseResult (signals, DP result)
+
+    @property
+    def fuel_L(self) -> float:
+        return float(self.summary["fuel_L"])
+
+    @property
+    def cycle(self) -> str:
+        return str(self.summary["cycle"])
+
+    def pass_trajectories(self) -> pd.DataFrame:
+        """The SOC trajectory of every IDP pass (long form: pass, time_s, soc)."""
+        return _passes_long(self.trajectory)
+
+
+def solve(scenario, cycle: str | None = None, *, soc0: float | None = None,
+          on_pass: Callable[[int, int, float], None] | None = None,
+          warn: Callable[[str], None] | None = None) -> Solution:
+    """Solve one case in memory: the one-state SOC problem (fuel or cost, thesis 6.1/6.4) of
+    the scenario on one cycle (default: its first cycle found) with its solver settings, the
+    case the reference study runs. ``on_pass(k, n_passes, cost)`` is called after each IDP
+    pass. A scenario with a sweep block is one case only with the sweep removed
+    (``overrides={"sweep": {}}``, plus the values you want)."""
+    from .io.parquet import with_case_columns
+    from .studies.common import case_setup, resolve_cycles
+    from .studies.fuel_optimal import solve_case
+    from .studies.reference import trajectory_with_passes
+    from .studies.sweep import expand
+
+    ls = _loaded(scenario)
+    sc = ls.scenario
+    if sc.study.kind not in SOLVABLE_KINDS:
+        raise ConfigError(f"{ls.path}: study.kind: solve() takes the one-state SOC problem "
+                          f"({', '.join(SOLVABLE_KINDS)}), got {sc.study.kind}; use hevdp.run()")
+    if sc.sweep:
+        raise ConfigError(f"{ls.path}: sweep: solve() takes one case, the scenario sweeps "
+                          f"{', '.join(sc.sweep)}; remove it with overrides={{'sweep': {{}}}} or use hevdp.run()")
+    names = [cycle] if cycle is not None else resolve_cycles(sc, None, warn or _warn)[:1]
+    case = expand(ls, None, names)[0]
+    csc = case.scenario
+    bus, cc = case_setup(csc, ls.base_dir)
+    n_pass = csc.solver.iterations if csc.solver.method == "idp" else 1
+    cb = (lambda k, s: on_pass(k + 1, n_pass, float(s.cost))) if on_pass else None
+    res = solve_case(csc, bus, cc, soc0=soc0, on_iteration=cb)
+    row = {"case_id": case.case_id, **res.summary(), "feasible": True}
+    traj = trajectory_with_passes(res)
+    passes = pd.DataFrame([{"pass": k + 1, "cost_objective": s.cost, "n_states": s.grids.n, "soc_step": s.grids.d,
+                            "transitions": s.transitions, "runtime_s": s.runtime_s}
+                           for k, s in enumerate(res.result.iterations)])
+    return Solution(csc, case.case_id, row, with_case_columns(traj, case.case_id, row["cycle"]), passes, res)
