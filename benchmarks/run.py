@@ -62,6 +62,7 @@ def build_problem(cycle: str = CYCLE, di_A: float | None = None):
     """The reference problem on ``cycle`` with control step ``di_A`` (default: the scenario's)."""
     from hevdp.config.loader import load_scenario
     from hevdp.studies.common import build_bus, case_cycle
+    from hevdp.studies.fuel_optimal import current_range
     from hevdp.studies.soc_problem import build_soc_problem, control_grid
 
     ls = load_scenario(str(CONFIG))
@@ -69,7 +70,7 @@ def build_problem(cycle: str = CYCLE, di_A: float | None = None):
     bus = build_bus(sc.vehicle, ls.base_dir)
     cc = case_cycle(bus, cycle, sc.cycle.dt_s)
     di = sc.solver.current_step_A if di_A is None else di_A
-    U = control_grid(sc.solver.current_min_A, sc.solver.current_max_A, di)
+    U = control_grid(*current_range(sc, bus), di)
     return build_soc_problem(bus, cc.demand, U, SOC0, SOC_F, sc.solver.soc_final_tolerance, sc.cycle.dt_s)
 
 

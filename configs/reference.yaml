@@ -1,5 +1,5 @@
 # Fuel-optimal reference study of thesis section 6.1: SOC 0.85 -> 0.85, battery current
-# -120..400 A, dt = 1 s, C = 40 Ah, P_EGU,max = 160 kW, P_AUX = 10 kW, IDP with 5 passes.
+# -3C..10C (thesis; 12C here, docs/models.md), dt = 1 s, C = 40 Ah, P_EGU,max = 160 kW, P_AUX = 10 kW, IDP with 5 passes.
 name: reference
 description: Fuel-optimal operating strategy of the reference bus on the three bus cycles (thesis 6.1)
 vehicle:
@@ -14,8 +14,8 @@ solver:
   method: idp
   soc_step: 1.0e-3
   current_step_A: 0.5
-  current_min_A: -120
-  current_max_A: 480        # thesis 400 A (10C); 12C needed for the peaks of Manhattan and Braunschweig (docs/models.md)
+  # battery current: the battery's own limits -C_CH..C_DIS x capacity (-3C..12C = -120..480 A at 40 Ah;
+  # thesis 10C, 12C needed for the peaks of Manhattan and Braunschweig: docs/models.md)
   iterations: 5
   reduction_factor: 0.5
 study:

@@ -15,8 +15,8 @@ solver:
   method: dp                 # one pass per bisection step (feasibility, not the last 0.1 % of fuel)
   soc_step: 1.0e-3
   current_step_A: 0.5
-  current_min_A: -120
-  current_max_A: 480
+  # battery current: the battery's own limits -C_CH..C_DIS x capacity (-3C..12C = -120..480 A at 40 Ah;
+  # thesis 10C, 12C needed for the peaks of Manhattan and Braunschweig: docs/models.md)
 study:
   kind: sizing_motors
   soc0: 0.85

@@ -39,7 +39,7 @@ def test_reference_scenario_loads():
     sc = ls.scenario
     assert sc.name == "reference"
     assert sc.vehicle.battery.max_discharge_C == 12  # from the base vehicle file
-    assert sc.solver.current_max_A == 480
+    assert sc.solver.current_max_A is None and sc.solver.current_max_C is None  # the battery's 12C
     assert ls.base_dir == (PROJECT / "configs").resolve()
 
 

@@ -178,8 +178,16 @@ class SolverConfig(_Strict):
     soc_step: float = Field(1e-3, gt=0, le=0.1, description="(initial) SOC grid spacing dSOC, -")
     current_step_A: float = Field(0.5, gt=0, le=100, description="battery-current grid spacing dI, A")
     current_step_C: float | None = Field(None, gt=0, le=1, description="dI as a C-rate (x capacity); overrides current_step_A")
-    current_min_A: float | None = Field(None, description="lowest battery current (charge), A; null = -C_CH * C")
-    current_max_A: float | None = Field(None, description="highest battery current (discharge), A; null = C_DIS * C")
+    current_min_C: float | None = Field(
+        None, ge=-100, le=100, description="lowest battery current of the grid as a C-rate (x capacity; negative: "
+                                           "charge), 1/h; null: -vehicle.battery.max_charge_C")
+    current_max_C: float | None = Field(
+        None, ge=-100, le=100, description="highest battery current of the grid as a C-rate (x capacity), 1/h; "
+                                           "null: vehicle.battery.max_discharge_C")
+    current_min_A: float | None = Field(None, description="lowest battery current in amperes instead of current_min_C "
+                                                          "(does not follow the capacity), A")
+    current_max_A: float | None = Field(None, description="highest battery current in amperes instead of current_max_C "
+                                                          "(does not follow the capacity), A")
     iterations: int = Field(5, ge=1, le=50, description="IDP passes (method idp)")
     reduction_factor: float = Field(0.5, gt=0, lt=1, description="IDP tube width reduction per pass")
     soc_final_tolerance: float = Field(2e-5, gt=0, le=0.1, description="hard band half-width of SOC_f")
@@ -188,9 +196,13 @@ class SolverConfig(_Strict):
 
     @model_validator(mode="after")
     def _check(self):
-        lo, hi = self.current_min_A, self.current_max_A
-        if lo is not None and hi is not None and not lo < hi:
-            raise ValueError(f"current_min_A ({lo:g}) must be < current_max_A ({hi:g})")
+        for end in ("min", "max"):
+            if getattr(self, f"current_{end}_A") is not None and getattr(self, f"current_{end}_C") is not None:
+                raise ValueError(f"give current_{end}_A or current_{end}_C, not both")
+        for unit in ("A", "C"):
+            lo, hi = getattr(self, f"current_min_{unit}"), getattr(self, f"current_max_{unit}")
+            if lo is not None and hi is not None and not lo < hi:
+                raise ValueError(f"current_min_{unit} ({lo:g}) must be < current_max_{unit} ({hi:g})")
         return self
 
 

@@ -99,18 +99,18 @@ def traction_demand(bus: SeriesBus, kin: StageKinematics, gear_ratio: float | No
         t_s = k * kin.dt_s
         if n[k] > m.max_speed_rpm:
             infeasible[k] = True
-            reason[k] = f"motor speed {n[k]:.0f} rpm exceeds n_max {m.max_speed_rpm:.0f} rpm (t = {t_s:g} s)"
+            reason[k] = f"motor speed {n[k]:.0f} rpm exceeds n_max {m.max_speed_rpm:.0f} rpm (t = {t_s:g} s; vehicle.motor.max_speed_rpm)"
         elif torque[k] > env[k] + 1e-9:
             infeasible[k] = True
             reason[k] = (f"demanded motor torque {torque[k]:.1f} Nm per motor at {n[k]:.0f} rpm exceeds the "
-                         f"S2 envelope {env[k]:.1f} Nm (t = {t_s:g} s, wheel power {pw[k] / 1e3:.1f} kW)")
+                         f"S2 envelope {env[k]:.1f} Nm (t = {t_s:g} s, wheel power {pw[k] / 1e3:.1f} kW; vehicle.motor.max_torque_Nm)")
         elif over[q]:
             infeasible[k] = True
-            reason[k] = f"power electronics limit {bus.pe.max_power_W / 1e3:.0f} kW per motor exceeded (t = {t_s:g} s)"
+            reason[k] = f"power electronics limit {bus.pe.max_power_W / 1e3:.0f} kW per motor exceeded (t = {t_s:g} s; vehicle.power_electronics.max_power_kW)"
     for k in np.flatnonzero(kin.speed_mps * 3.6 > bus.body.max_speed_kmh + 1e-9):
         infeasible[k] = True
         reason[k] = (f"cycle speed {kin.speed_mps[k] * 3.6:.1f} km/h exceeds the bus's maximum speed "
-                     f"{bus.body.max_speed_kmh:g} km/h (t = {k * kin.dt_s:g} s)")
+                     f"{bus.body.max_speed_kmh:g} km/h (t = {k * kin.dt_s:g} s; vehicle.body.max_speed_kmh)")
     brk = np.flatnonzero(pw < 0)
     for k in brk:
         fmax = min(1.0, env[k] / max(-torque[k], 1e-12)) if n[k] <= m.max_speed_rpm else 0.0

@@ -10,18 +10,47 @@ import pandas as pd
 
 from ..config.schema import Scenario
 from ..cycles import kinematics
+from ..errors import ConfigError
 from ..dp.shift import IDPResult, StageGrids, solve, solve_idp
 from ..models.series import SeriesBus, Signals, balance_residual, evaluate
 from .common import CaseCycle
 from .soc_problem import build_soc_problem, control_grid
 
 
+def limit_keys(sc: Scenario) -> dict[str, str]:
+    """The config keys behind each limit of the one-state problem (for infeasibility messages):
+    which key sets each end of the current grid, and the storage's own current limits."""
+    so = sc.solver
+    if sc.vehicle.storage == "supercap":
+        charge = discharge = "vehicle.supercap.max_current_A"
+    else:
+        charge, discharge = "vehicle.battery.max_charge_C", "vehicle.battery.max_discharge_C"
+    keys = {"storage_charge": charge, "storage_discharge": discharge,
+            "voltage_min": "vehicle.battery.voltage_min_V" if sc.vehicle.storage == "battery" else ""}
+    for end, default in (("min", charge), ("max", discharge)):
+        keys[f"current_{end}"] = next((f"solver.current_{end}_{u}" for u in ("A", "C")
+                                       if getattr(so, f"current_{end}_{u}") is not None), default)
+    return keys
+
+
+def current_range(sc: Scenario, bus: SeriesBus) -> tuple[float, float]:
+    """Battery-current range of the grid, A: the storage's own limits -C_CH C .. C_DIS C unless
+    the solver gives a C-rate (``current_*_C``, follows the capacity) or amperes (``current_*_A``)."""
+    b, so = bus.battery, sc.solver
+    ends = []
+    for end, own in (("min", -b.max_charge_C), ("max", b.max_discharge_C)):
+        amps, c_rate = getattr(so, f"current_{end}_A"), getattr(so, f"current_{end}_C")
+        ends.append(amps if amps is not None else (c_rate if c_rate is not None else own) * b.capacity_Ah)
+    if not ends[0] < ends[1]:
+        raise ConfigError(f"solver: the battery-current range {ends[0]:g}..{ends[1]:g} A is empty "
+                          f"({limit_keys(sc)['current_min']}, {limit_keys(sc)['current_max']})")
+    return ends[0], ends[1]
+
+
 def controls_for(sc: Scenario, bus: SeriesBus) -> np.ndarray:
     b = bus.battery
-    lo = sc.solver.current_min_A if sc.solver.current_min_A is not None else -b.max_charge_C * b.capacity_Ah
-    hi = sc.solver.current_max_A if sc.solver.current_max_A is not None else b.max_discharge_C * b.capacity_Ah
     step = sc.solver.current_step_C * b.capacity_Ah if sc.solver.current_step_C else sc.solver.current_step_A
-    return control_grid(lo, hi, step)
+    return control_grid(*current_range(sc, bus), step)
 
 
 @dataclass
@@ -116,7 +145,7 @@ def solve_case(
         bus, cc.demand, U, st.soc0 if soc0 is None else soc0, xf, so.soc_final_tolerance, cc.cycle.dt_s,
         soc_bounds=(st.soc_min, st.soc_max), beta=beta,
         terminal_weight=so.terminal_penalty if (so.terminal == "penalty" and xf is not None) else None,
-        engine_off_at_zero=engine_off_at_zero, surplus_W=surplus_W,
+        engine_off_at_zero=engine_off_at_zero, surplus_W=surplus_W, limit_keys=limit_keys(sc),
     )
     res = run_solver(sc, prob, solve, solve_idp, on_iteration, method)
     fin = res.final

@@ -73,7 +73,10 @@ def build_soc_problem(
     terminal_weight: float | None = None,
     engine_off_at_zero: bool = False,
     surplus_W: float = 0.0,
+    limit_keys: dict[str, str] | None = None,
 ) -> ShiftProblem:
+    """``limit_keys``: the config keys of the limits (``fuel_optimal.limit_keys``), named by
+    the infeasibility message."""
     P, T = series_params(bus, dt_s, beta, engine_off_at_zero, surplus_W)
     b, e = bus.battery, bus.egu
     ocv = T[:OCV_TABLE_POINTS]
@@ -85,7 +88,7 @@ def build_soc_problem(
                                   surplus_W)
 
     def explain(k: int, soc_lo: float, soc_hi: float) -> str:
-        return explain_stage(bus, demand, k, dt_s, soc_lo, soc_hi)
+        return explain_stage(bus, demand, k, dt_s, soc_lo, soc_hi, (float(U[0]), float(U[-1])), limit_keys)
 
     return ShiftProblem(
         functions=sd.FUNCTIONS, controls=U, shift=S, exo=W, params=P, tables=T,
@@ -116,21 +119,42 @@ def admissible_control_range(U: np.ndarray, W: np.ndarray, R: float, uoc_min: fl
 
 
 def explain_stage(bus: SeriesBus, demand: TractionDemand, k: int, dt_s: float,
-                  soc_lo: float = 0.0, soc_hi: float = 1.0) -> str:
-    """Physical reason why stage k cannot be served from a SOC in [soc_lo, soc_hi]."""
+                  soc_lo: float = 0.0, soc_hi: float = 1.0, current_range_A: tuple[float, float] | None = None,
+                  keys: dict[str, str] | None = None) -> str:
+    """Physical reason why stage k cannot be served from a SOC in [soc_lo, soc_hi], naming the
+    config keys of the limits that bind (``keys``: ``fuel_optimal.limit_keys``; the battery's
+    defaults without). ``current_range_A``: the ends of the current grid."""
+    keys = {"current_min": "vehicle.battery.max_charge_C", "current_max": "vehicle.battery.max_discharge_C",
+            "storage_discharge": "vehicle.battery.max_discharge_C", "voltage_min": "vehicle.battery.voltage_min_V",
+            } | (keys or {})
     if k >= demand.wheel_power_W.size:
-        return "the final state of charge cannot be reached"
+        return "the final state of charge cannot be reached (study.soc_final, solver.soc_final_tolerance)"
     if demand.infeasible[k]:
         return demand.reason[k]
     b, e = bus.battery, bus.egu
+    i_lo, i_hi = current_range_A if current_range_A is not None else (-np.inf, np.inf)
     soc = np.linspace(soc_lo, soc_hi, 201)
-    p_bat_max = float(np.max(b.power_W(soc, b.max_discharge_current_A(soc))))
+    i_own = b.max_discharge_current_A(soc)
+    p_bat = b.power_W(soc, np.minimum(i_own, i_hi))
+    j = int(np.argmax(p_bat))
+    p_bat_max = float(p_bat[j])
     need = bus.aux_power_W + demand.dc_power_lo_W[k]
     where = f"at t = {k * dt_s:g} s (reachable SOC {soc_lo:.3f}..{soc_hi:.3f})"
     if need > e.max_power_W + p_bat_max:
+        c_dis = b.max_discharge_C * b.capacity_Ah
+        if i_hi < i_own[j] - 1e-9:
+            limit = f"{keys['current_max']} (current grid up to {i_hi:g} A)"
+        elif c_dis <= i_own[j] + 1e-9 or not keys["voltage_min"]:
+            limit = f"{keys['storage_discharge']} ({c_dis:g} A at {b.capacity_Ah:g} Ah)"
+        else:
+            limit = f"{keys['voltage_min']} ({b.voltage_min_V:g} V at {i_own[j]:.0f} A)"
         return (f"{where} the demanded electrical power {need / 1e3:.1f} kW (wheels "
                 f"{demand.wheel_power_W[k] / 1e3:.1f} kW, auxiliaries {bus.aux_power_W / 1e3:.1f} kW, "
                 f"drivetrain losses) exceeds what EGU ({e.max_power_W / 1e3:.1f} kW) and battery "
-                f"(at most {p_bat_max / 1e3:.1f} kW) can give")
+                f"(at most {p_bat_max / 1e3:.1f} kW) can give; limits that bind: vehicle.egu.max_power_kW, {limit}")
+    named = dict.fromkeys(k_ for k_ in (keys["current_min"], keys["current_max"], keys["voltage_min"],
+                                        "vehicle.battery.voltage_max_V" if keys["voltage_min"] else "",
+                                        "study.soc_min", "study.soc_max", "vehicle.egu.max_power_kW") if k_)
     return (f"{where} the battery limits (current, voltage, state of charge) leave no admissible "
-            f"battery current with an EGU power within 0..{e.max_power_W / 1e3:.1f} kW")
+            f"battery current with an EGU power within 0..{e.max_power_W / 1e3:.1f} kW; limits that may bind: "
+            f"{', '.join(named)}")
