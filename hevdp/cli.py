@@ -1,5 +1,6 @@
 """Command line: ``hevdp run | validate | cycles | plot | table``. Thin: parse, load the
-scenario, hand over to a study, report. Bad input -> a one-line reason, exit code 2."""
+scenario, hand over to the public API (hevdp/api.py), report. Exit codes: 2 bad input (a
+one-line reason), 3 infeasible scenario, 130 interrupted."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
 
 from . import __version__
 from . import cycles as cyc
@@ -59,42 +61,67 @@ def _out_dir(ls, out_dir: Optional[Path]) -> Path:
     return Path("results") / sc.name
 
 
+SUMMARY_COLUMNS = ("cycle", "soc0", "fuel_L", "fuel_L_per_100km", "soc_final", "runtime_s", "n_states", "n_controls",
+                   "iterations")
+
+
+def print_results(summary) -> None:
+    """The summary: the swept parameters first (``param.`` dropped), then the usual columns
+    that the study has; a table on a terminal, plain text when redirected."""
+    params = [c for c in summary.columns if c.startswith("param.") and not (c == "param.cycle.name" and "cycle" in summary)]
+    cols = params + [c for c in SUMMARY_COLUMNS if c in summary.columns]
+    shown = summary[cols].rename(columns=lambda c: c.removeprefix("param."))
+    if not out.is_terminal:
+        print(shown.to_string(index=False, float_format=lambda v: f"{v:.5g}"))
+        return
+    table = Table(box=None, pad_edge=False)
+    for c in shown.columns:
+        table.add_column(c, justify="left" if shown[c].dtype == object else "right")
+    for row in shown.itertuples(index=False):
+        table.add_row(*(f"{v:.5g}" if isinstance(v, float) else str(v) for v in row))
+    out.print(table)
+
+
 @app.command()
 def run(
-    config: Path = typer.Argument(..., help="scenario YAML file"),
+    config: Path = typer.Argument(..., help="scenario YAML file, or a bundled scenario's name (reference)"),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="output folder (default results/<scenario name>)"),
     cycle: Optional[List[str]] = typer.Option(None, "--cycle", help="restrict to these cycles (repeatable)"),
     sets: Optional[List[str]] = SetOpt,
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="worker processes (default: cores)"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object (output folder, summary rows) on stdout"),
 ):
     """Run a scenario's study and write summary.parquet, cases/ and plots/."""
+    from .api import run as run_scenario
     ls = _load(config, sets)
     dest = _out_dir(ls, out_dir)
     warn = (lambda m: None) if quiet else (lambda m: err.print(f"[yellow]warning:[/] {escape(m)}"))
-    from .studies import registry
     with _progress(quiet) as progress:
-        summary = registry.run_study(ls, dest, cycle or None, progress, warn, jobs=jobs)
+        summary = run_scenario(ls, dest, cycles=cycle or None, jobs=jobs, progress=progress, warn=warn).summary
+    if as_json:
+        rows = json.loads(summary.to_json(orient="records"))
+        print(json.dumps({"output": str(dest), "summary": rows}))
+        return
     answer = dest / "answer.md"
     if answer.exists() and not quiet:
         out.print(answer.read_text(), markup=False, highlight=False)
     if not quiet:
         err.print(f"wrote {dest}/summary.parquet ({len(summary)} rows)")
-        cols = [c for c in ("cycle", "soc0", "fuel_L", "fuel_L_per_100km", "soc_final", "runtime_s", "n_states",
-                            "n_controls", "iterations") if c in summary.columns]
-        out.print(summary[cols].to_string(index=False, float_format=lambda v: f"{v:.5g}"), markup=False, highlight=False)
+        print_results(summary)
 
 
 @app.command()
-def validate(config: Path = typer.Argument(..., help="scenario YAML file"), sets: Optional[List[str]] = SetOpt):
-    """Check a scenario (and every case of its sweep block) and print it resolved."""
+def validate(config: Path = typer.Argument(..., help="scenario YAML file, or a bundled scenario's name"),
+             sets: Optional[List[str]] = SetOpt):
+    """Check a scenario (and every case of its sweep block); print it resolved, as YAML that loads again."""
     ls = _load(config, sets)
     if ls.scenario.sweep:
         from .studies.common import resolve_cycles
         from .studies.sweep import expand
         names = resolve_cycles(ls.scenario, None, lambda m: err.print(f"[yellow]warning:[/] {escape(m)}"))
         err.print(f"{len(expand(ls, None, names))} cases")
-    out.print(ls.to_yaml(), end="", markup=False, highlight=False)
+    sys.stdout.write(ls.to_yaml())
 
 
 @cycles_app.command("list")
@@ -185,7 +212,19 @@ def table(
 @app.command()
 def version():
     """Print the hevdp version."""
-    out.print(__version__)
+    print(__version__)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        print(__version__)
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(_version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                           help="print the hevdp version and exit")) -> None:
+    """Globally optimal energy management of hybrid electric vehicles by dynamic programming."""
 
 
 def main() -> None:

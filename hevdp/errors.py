@@ -1,5 +1,6 @@
 """Error types. Every error a user can cause by their input derives from ``InputError``;
-the CLI prints its message (no traceback) and exits with code 2."""
+the CLI prints its message (no traceback) and exits with its ``exit_code``: 2, or 3 for an
+infeasible scenario."""
 
 from __future__ import annotations
 
@@ -19,11 +20,13 @@ class CycleError(InputError):
 
 
 class InfeasibleError(InputError):
-    """The optimisation problem has no feasible solution.
+    """The optimisation problem has no feasible solution. CLI exit code 3.
 
     ``stage`` is the first time step (0-based) from which no feasible continuation exists,
     ``reason`` says why in physical terms where the model can tell.
     """
+
+    exit_code = 3
 
     def __init__(self, message: str, stage: int | None = None, reason: str | None = None):
         super().__init__(message)

@@ -71,12 +71,12 @@ def test_run_short_cycle_writes_outputs(tmp_path, short_cycle):
 
 
 def test_infeasible_scenario_clear_error(tmp_path, short_cycle):
-    """A tiny EGU and battery cannot serve the cycle: exit 2, the time step and the reason."""
+    """A tiny EGU and battery cannot serve the cycle: exit 3, the time step and the reason."""
     r = hevdp("run", "configs/reference.yaml", "--out", str(tmp_path / "x"), "--quiet",
               "--set", f"cycle.name={short_cycle}", "--set", "vehicle.egu.max_power_kW=20",
               "--set", "vehicle.battery.capacity_Ah=5", "--set", "solver.current_min_A=null",
               "--set", "solver.current_max_A=null", *COARSE)
-    assert r.returncode == 2
+    assert r.returncode == 3
     assert "infeasible" in r.stderr and "time step" in r.stderr and "exceeds" in r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "x" / "summary.parquet").exists()
