@@ -28,6 +28,7 @@ import numpy as np
 
 from hevdp.errors import CycleError
 from hevdp.io.text import write_text_atomic
+from hevdp.resources import bundled, user_data_dir
 
 KMH_PER_MPS = 3.6
 MPS_PER_MPH = 0.44704  # exact: 1609.344 m / 3600 s
@@ -98,11 +99,9 @@ class _Layout:
 # ----------------------------------------------------------------------------- search path
 
 def user_cycle_dir() -> Path:
-    """The user's cycle folder: ``$HEVDP_HOME/cycles``, else ``~/.local/share/hevdp/cycles``."""
-    home = os.environ.get("HEVDP_HOME")
-    if home:
-        return Path(home).expanduser() / "cycles"
-    return Path.home() / ".local" / "share" / "hevdp" / "cycles"
+    """The user's cycle folder: ``$HEVDP_HOME/cycles``, else ``cycles`` in the platform's user
+    data folder (``~/.local/share/hevdp/cycles`` on Linux)."""
+    return user_data_dir() / "cycles"
 
 
 def cycle_search_path() -> list[Path]:
@@ -112,7 +111,7 @@ def cycle_search_path() -> list[Path]:
     (``os.pathsep``-separated), then :func:`user_cycle_dir`. Duplicates are removed.
     """
     env = os.environ.get("HEVDP_CYCLE_PATH", "")
-    candidates = [Path.cwd() / "cycles", Path(__file__).resolve().parents[1] / "cycles"]
+    candidates = [Path.cwd() / "cycles", bundled("cycles")]
     candidates += [Path(p).expanduser() for p in env.split(os.pathsep) if p]
     candidates.append(user_cycle_dir())
     found: list[Path] = []

@@ -13,7 +13,6 @@ changes in called functions of other modules).
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import importlib.util
 import os
@@ -21,6 +20,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+
+from filelock import FileLock
 
 _TEMPLATE_DIR = Path(__file__).resolve().parent
 ENTRY_POINTS = ("backward", "forward", "reach_forward")   # called from Python: first call locked
@@ -96,11 +97,7 @@ class _FirstCallLocked:
     def __call__(self, *args):
         if self._warm:
             return self._fn(*args)
-        with open(self._lock_path, "a") as fh:
-            fcntl.flock(fh, fcntl.LOCK_EX)
-            try:
-                out = self._fn(*args)
-            finally:
-                fcntl.flock(fh, fcntl.LOCK_UN)
+        with FileLock(str(self._lock_path)):
+            out = self._fn(*args)
         self._warm = True
         return out
