@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from hevdp.models.supercap import Supercap
+from hevdp.config.loader import load_vehicle
+from hevdp.models.supercap import Supercap as _Supercap
+
+
+def Supercap(**changes) -> _Supercap:
+    """The supercap of the reference vehicle file (Table 6.6), with ``changes``."""
+    return _Supercap(**(load_vehicle()[0].supercap.model_dump() | changes))
 
 
 def test_state_of_energy_is_soc_squared():

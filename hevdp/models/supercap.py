@@ -61,4 +61,5 @@ class Supercap:
             capacity_Ah=self.capacity_Ah, cells_in_series=1, resistance_ohm_ref=self.resistance_ohm,
             reference_capacity_Ah=self.capacity_Ah, max_discharge_C=c_rate, max_charge_C=c_rate,
             voltage_min_V=self.voltage_min_V, voltage_max_V=self.voltage_max_V, mass_kg_ref=self.mass_kg,
+            specific_heat_J_per_kgK=float("nan"),   # no thermal model of the supercap (the thermal study refuses it)
         )

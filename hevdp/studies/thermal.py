@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ..config.loader import LoadedScenario
+from ..errors import ConfigError
 from ..io.text import write_text_atomic
 from ..models import battery_thermal as bt
 from ..models.series import balance_residual, evaluate
@@ -28,6 +29,8 @@ def thermal_case(case: Case, base_dir: Path):
     """One (cycle, resistance model, COP) run (in a worker)."""
     sc = case.scenario
     th = sc.study.thermal
+    if sc.vehicle.storage != "battery":
+        raise ConfigError(f"vehicle.storage: the thermal study models a battery, got {sc.vehicle.storage}")
     bus, cc = case_setup(sc, base_dir)
     b = bus.battery
     ea = th.activation_energy_J_per_mol if th.resistance_model == "temperature" else 0.0
