@@ -54,8 +54,11 @@ def test_solve_then_run_same_case(scenario, tmp_path):
     assert (t["cycle"] == "bs120").all() and (t["case_id"] == sol.case_id).all()
     assert sol.pass_trajectories()["pass"].unique().tolist() == [1, 2]
 
-    res = hevdp.run(scenario, tmp_path / "out", jobs=1)
+    messages = []
+    res = hevdp.run(scenario, tmp_path / "out", jobs=1, progress=lambda m, f: messages.append((m, f)))
     assert res.path == (tmp_path / "out").resolve()
+    passes = [(m, f) for m, f in messages if "DP pass" in m]   # a single case reports its passes
+    assert [f for _, f in passes] == [0.5, 1.0] and "about 0 s left" in passes[-1][0]
     assert res.summary["fuel_L"].iloc[0] == sol.fuel_L
     assert res.case_ids == [sol.case_id]
     pd.testing.assert_frame_equal(res.trajectory(cycle="bs120"), sol.trajectory)

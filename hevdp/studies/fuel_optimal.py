@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import time
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Callable
 
@@ -112,10 +115,40 @@ class CaseResult:
         })
 
 
+# set by pass_progress: called with (pass, passes) after each DP pass of this process's case
+PASS_PROGRESS: ContextVar[Callable[[int, int], None] | None] = ContextVar("hevdp_pass_progress", default=None)
+
+
+@contextmanager
+def pass_progress(progress: Callable[[str, float], None], label: str):
+    """Report each DP pass of the case run inside (``progress(message, fraction)``) with the
+    time so far and an estimate of the time left (passes take about equally long)."""
+    t0 = time.perf_counter()
+
+    def hook(k: int, n: int) -> None:
+        spent = time.perf_counter() - t0
+        progress(f"{label}: DP pass {k}/{n}, {spent:.0f} s, about {spent / k * (n - k):.0f} s left", k / n)
+
+    token = PASS_PROGRESS.set(hook)
+    try:
+        yield
+    finally:
+        PASS_PROGRESS.reset(token)
+
+
 def run_solver(sc: Scenario, prob, solve_fn, solve_idp_fn, on_iteration=None, method: str | None = None) -> IDPResult:
     """IDP or one full-grid DP pass with the scenario's solver settings, for either engine
     (``solve_fn(problem, grids)``, ``solve_idp_fn(problem, dx0, iterations, reduction, cb)``)."""
     st, so = sc.study, sc.solver
+    hook = PASS_PROGRESS.get()
+    if hook is not None:
+        n_pass = so.iterations if (method or so.method) == "idp" else 1
+        inner = on_iteration
+
+        def on_iteration(k, sol):
+            if inner:
+                inner(k, sol)
+            hook(k + 1, n_pass)
     if (method or so.method) == "idp":
         return solve_idp_fn(prob, so.soc_step, so.iterations, so.reduction_factor, on_iteration)
     sol = solve_fn(prob, StageGrids.full(st.soc_min, st.soc_max, so.soc_step, prob.n_stages))

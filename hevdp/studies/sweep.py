@@ -21,6 +21,7 @@ import json
 import multiprocessing as mp
 import os
 import traceback
+from contextlib import nullcontext
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,6 +36,7 @@ from ..config.schema import Scenario
 from ..errors import InfeasibleError
 from ..io.parquet import read_metadata, with_case_columns, write_parquet
 from .common import resolve_cycles
+from .fuel_optimal import pass_progress
 
 
 @dataclass(frozen=True)
@@ -173,7 +175,9 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     args = (str(ls.base_dir), str(out), threads)
     if jobs == 1:
         for c in todo:
-            cid, _, err = _run_one(fn, c, *args)
+            # a single case runs in this process: report its DP passes
+            with pass_progress(progress, c.label) if len(todo) == 1 else nullcontext():
+                cid, _, err = _run_one(fn, c, *args)
             finished(cid, err)
     else:
         ctx = mp.get_context("spawn")  # numba's thread pools do not survive fork
