@@ -68,3 +68,12 @@ def test_supercap_motor_sizing_case(tmp_path):
     assert row["storage_mass_kg"] == pytest.approx(384.0) and row["storage_resistance_ohm"] == pytest.approx(0.0245)
     assert 0.0 < row["soc_min"] <= 0.85 <= row["soc_max"] <= 1.0
     assert row["m_cont_Nm"] <= row["m_max_Nm"]
+
+
+def test_thermal_study_refuses_a_supercap(tmp_path):
+    """The supercap has no thermal model: bad input (exit code 2), not an infeasible case."""
+    import hevdp
+
+    with pytest.raises(hevdp.ConfigError, match="vehicle.storage: the thermal study models a battery, got supercap"):
+        hevdp.run(hevdp.load_scenario("thermal", {"vehicle.storage": "supercap"}), tmp_path)
+    assert not any(tmp_path.iterdir())

@@ -29,8 +29,7 @@ def thermal_case(case: Case, base_dir: Path):
     """One (cycle, resistance model, COP) run (in a worker)."""
     sc = case.scenario
     th = sc.study.thermal
-    if sc.vehicle.storage != "battery":
-        raise ConfigError(f"vehicle.storage: the thermal study models a battery, got {sc.vehicle.storage}")
+    _battery_only(sc.vehicle.storage, "")
     bus, cc = case_setup(sc, base_dir)
     b = bus.battery
     ea = th.activation_energy_J_per_mol if th.resistance_model == "temperature" else 0.0
@@ -88,8 +87,14 @@ def table_6_15(summary: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _battery_only(storage: str, where: str) -> None:
+    if storage != "battery":
+        raise ConfigError(f"{where}vehicle.storage: the thermal study models a battery, got {storage}")
+
+
 def run_thermal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: int | None = None) -> pd.DataFrame:
     sc = ls.scenario
+    _battery_only(sc.vehicle.storage, f"{ls.path}: ")
     cases, summary, failures = run_sweep(ls, thermal_case, out, only, jobs, progress, warn)
     if not summary.empty:
         text = table_6_15(summary)
