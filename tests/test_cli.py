@@ -13,6 +13,8 @@ import pytest
 
 from hevdp.io.parquet import read_metadata
 
+from conftest import braunschweig_head
+
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["duration_s", "length_km", "mean_speed_kmh", "max_speed_kmh", "idle_time_s", "mean_power_kW", "max_power_kW", "brake_energy_kWh"]
 COARSE = ["--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=10", "--set", "solver.iterations=2"]
@@ -25,10 +27,7 @@ def hevdp(*args, cwd=ROOT):
 @pytest.fixture(scope="module")
 def short_cycle(tmp_path_factory) -> Path:
     """The first 300 s of Braunschweig."""
-    d = np.loadtxt(ROOT / "cycles" / "braunschweig.csv", delimiter=",", skiprows=1)[:301]
-    p = tmp_path_factory.mktemp("cyc") / "bs300.csv"
-    np.savetxt(p, d, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
-    return p
+    return braunschweig_head(300, tmp_path_factory.mktemp("cyc"))
 
 
 @pytest.mark.parametrize("name", ["braunschweig", "manhattan"])
@@ -72,12 +71,12 @@ def test_run_short_cycle_writes_outputs(tmp_path, short_cycle):
 
 
 def test_infeasible_scenario_clear_error(tmp_path, short_cycle):
-    """A tiny EGU and battery cannot serve the cycle: exit 2, the time step and the reason."""
+    """A tiny EGU and battery cannot serve the cycle: exit 3, the time step and the reason."""
     r = hevdp("run", "configs/reference.yaml", "--out", str(tmp_path / "x"), "--quiet",
               "--set", f"cycle.name={short_cycle}", "--set", "vehicle.egu.max_power_kW=20",
               "--set", "vehicle.battery.capacity_Ah=5", "--set", "solver.current_min_A=null",
               "--set", "solver.current_max_A=null", *COARSE)
-    assert r.returncode == 2
+    assert r.returncode == 3
     assert "infeasible" in r.stderr and "time step" in r.stderr and "exceeds" in r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "x" / "summary.parquet").exists()

@@ -39,7 +39,7 @@ def test_reference_scenario_loads():
     sc = ls.scenario
     assert sc.name == "reference"
     assert sc.vehicle.battery.max_discharge_C == 12  # from the base vehicle file
-    assert sc.solver.current_max_A == 480
+    assert sc.solver.current_max_A is None and sc.solver.current_max_C is None  # the battery's 12C
     assert ls.base_dir == (PROJECT / "configs").resolve()
 
 
@@ -47,7 +47,7 @@ def test_base_vehicle_merge(scenario_file):
     sc = load_scenario(scenario_file).scenario
     assert sc.vehicle.battery.capacity_Ah == 60            # scenario overrides the base
     assert sc.vehicle.battery.cells_in_series == 96        # sibling key kept from the base
-    assert sc.vehicle.battery.max_discharge_C == 12        # base value (schema default is 10)
+    assert sc.vehicle.battery.max_discharge_C == 12        # base value
     assert sc.vehicle.egu.max_power_kW == 160
     assert sc.solver.soc_step == pytest.approx(2e-3)
     v, _ = load_vehicle(BASE_VEHICLE)

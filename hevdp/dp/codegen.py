@@ -21,7 +21,6 @@ and the kernel recompiled, with one warning line (``docs/reliability.md``).
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import importlib.util
 import os
@@ -31,6 +30,8 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+
+from filelock import FileLock
 
 from ..errors import InputError
 
@@ -187,14 +188,10 @@ class _FirstCallLocked:
     def __call__(self, *args):
         if self._warm:
             return self._fn(*args)
-        with open(self._lock_path, "a") as fh:
-            fcntl.flock(fh, fcntl.LOCK_EX)
-            try:
-                out = self._first_call(args)
-                if self._folder is not None:
-                    _make_private(self._folder, self._mod_name)
-            finally:
-                fcntl.flock(fh, fcntl.LOCK_UN)
+        with FileLock(str(self._lock_path)):
+            out = self._first_call(args)
+            if self._folder is not None:
+                _make_private(self._folder, self._mod_name)
         self._warm = True
         return out
 

@@ -31,6 +31,7 @@ import sys
 import threading
 import time
 import traceback
+from contextlib import nullcontext
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,8 +45,9 @@ from .. import __version__
 from ..config.loader import LoadedScenario, apply_overrides, dump_yaml
 from ..config.schema import Scenario
 from ..errors import InfeasibleError, InputError, Interrupted
-from ..io.parquet import read_metadata, write_parquet
+from ..io.parquet import read_metadata, with_case_columns, write_parquet
 from .common import resolve_cycles
+from .fuel_optimal import pass_progress
 
 
 @dataclass(frozen=True)
@@ -217,6 +219,7 @@ def _run_one(fn: CaseFn, case: Case, base_dir: str, out: str, threads: int):
         extra = {"fingerprint": case.fingerprint, "case_id": case.case_id, "assignments": case.assignments,
                  "trajectory": traj is not None}
         if traj is not None:
+            traj = with_case_columns(traj, case.case_id, str(row.get("cycle", Path(case.scenario.cycle.names[0]).stem)))
             write_parquet(traj, Path(out) / "cases" / f"case={case.case_id}" / "part.parquet", yaml_text, extra)
         write_parquet(pd.DataFrame([row]), Path(out) / "rows" / f"case={case.case_id}.parquet", yaml_text, extra)
         return case.case_id, row, None
@@ -329,7 +332,9 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     try:
         if jobs == 1:
             for c in todo:
-                cid, _, err = _run_one(fn, c, *args)
+                # a single case runs in this process: report its DP passes
+                with pass_progress(progress, c.label) if len(todo) == 1 else nullcontext():
+                    cid, _, err = _run_one(fn, c, *args)
                 finished(cid, err)
         else:
             ctx = mp.get_context("spawn")  # numba's thread pools do not survive fork
