@@ -111,23 +111,38 @@ def _done(out: Path, case: Case) -> bool:
 CaseFn = Callable[[Case, Path], tuple[dict, "pd.DataFrame | None"]]
 
 
+def compute_case(fn: CaseFn, case: Case, base_dir: str, threads: int) -> tuple[dict, "pd.DataFrame | None"]:
+    """Run one case with ``threads`` numba threads, write nothing: (the study's row, trajectory)."""
+    import numba
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    return fn(case, Path(base_dir))
+
+
+def case_error(exc: Exception) -> str:
+    """A failed case's reason: the message of a user error, else the exception and traceback."""
+    from ..errors import InputError
+    return str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+
+
+def write_case(out: Path, case: Case, row: dict, traj: "pd.DataFrame | None") -> dict:
+    """Write a finished case's trajectory, then its row (atomic; the row marks it done);
+    returns the row as written (case id and parameters first). Used by every executor."""
+    row = {"case_id": case.case_id, **{f"param.{k}": v for k, v in case.assignments.items()}, **row}
+    yaml_text = dump_yaml(case.scenario)
+    extra = {"fingerprint": case.fingerprint, "case_id": case.case_id, "assignments": case.assignments}
+    if traj is not None:
+        write_parquet(traj, Path(out) / "cases" / f"case={case.case_id}" / "part.parquet", yaml_text, extra)
+    write_parquet(pd.DataFrame([row]), Path(out) / "rows" / f"case={case.case_id}.parquet", yaml_text, extra)
+    return row
+
+
 def _run_one(fn: CaseFn, case: Case, base_dir: str, out: str, threads: int):
     """Worker: run one case and write its files; returns (case_id, row or None, error text)."""
     try:
-        import numba
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-        row, traj = fn(case, Path(base_dir))
-        row = {"case_id": case.case_id, **{f"param.{k}": v for k, v in case.assignments.items()}, **row}
-        yaml_text = dump_yaml(case.scenario)
-        extra = {"fingerprint": case.fingerprint, "case_id": case.case_id, "assignments": case.assignments}
-        if traj is not None:
-            write_parquet(traj, Path(out) / "cases" / f"case={case.case_id}" / "part.parquet", yaml_text, extra)
-        write_parquet(pd.DataFrame([row]), Path(out) / "rows" / f"case={case.case_id}.parquet", yaml_text, extra)
-        return case.case_id, row, None
+        row, traj = compute_case(fn, case, base_dir, threads)
+        return case.case_id, write_case(Path(out), case, row, traj), None
     except Exception as exc:  # reported with the case's parameters, the others go on
-        from ..errors import InputError
-        msg = str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
-        return case.case_id, None, msg
+        return case.case_id, None, case_error(exc)
 
 
 def collect(out: Path, cases: list[Case], ls: LoadedScenario) -> pd.DataFrame:
