@@ -86,6 +86,20 @@ def run(
 
 
 @app.command()
+def status(out_dir: Path = typer.Argument(..., help="output folder of a sweep (hevdp run --out)")):
+    """Done / failed (with reasons) / remaining cases of the last sweep run into a folder."""
+    from .studies.sweep_status import status as sweep_status
+    st = sweep_status(out_dir)
+    out.print(f"{out_dir}: {st.total} cases: {len(st.done)} done, {len(st.failed)} failed, "
+              f"{len(st.remaining)} remaining", markup=False, highlight=False, soft_wrap=True)
+    for c in st.failed:
+        out.print(f"failed  {c['case_id']}  {c['label']}: {c['reason'].splitlines()[0] if c['reason'] else ''}",
+                  markup=False, highlight=False, soft_wrap=True)
+    for c in st.remaining:
+        out.print(f"remaining  {c['case_id']}  {c['label']}", markup=False, highlight=False, soft_wrap=True)
+
+
+@app.command()
 def validate(config: Path = typer.Argument(..., help="scenario YAML file"), sets: Optional[List[str]] = SetOpt):
     """Check a scenario (and every case of its sweep block) and print it resolved."""
     ls = _load(config, sets)

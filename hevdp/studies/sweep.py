@@ -34,6 +34,7 @@ from ..config.loader import LoadedScenario, apply_overrides, dump_yaml
 from ..config.schema import Scenario
 from ..errors import InfeasibleError
 from ..io.parquet import read_metadata, write_parquet
+from . import sweep_status
 from .common import resolve_cycles
 
 
@@ -167,6 +168,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     skipped = len(cases) - len(todo)
     if skipped:
         warn(f"{skipped} of {len(cases)} cases already done with the same configuration: skipped")
+    sweep_status.write_manifest(out, cases)  # issue 18: for `hevdp status`
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo) or 1))
     threads = max(1, (os.cpu_count() or 1) // jobs)
     failures: list[tuple[Case, str]] = []
@@ -178,6 +180,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
         nonlocal done
         c = by_id[cid]
         done += 1
+        sweep_status.record(out, c, err)  # issue 18: failed/case=<id>.json, removed once done
         if err:
             failures.append((c, err))
             warn(f"case {cid} ({c.label}) failed: {err.splitlines()[0]}")
