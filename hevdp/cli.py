@@ -12,7 +12,7 @@ from typing import List, Optional
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from . import __version__
 from . import cycles as cyc
@@ -36,7 +36,7 @@ def _progress(quiet: bool):
         yield lambda msg, frac: None
         return
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                  TimeElapsedColumn(), console=err, transient=False) as p:
+                  TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=err, transient=False) as p:
         task = p.add_task("starting", total=1.0)
 
         def update(msg: str, frac: float) -> None:
@@ -67,13 +67,18 @@ def run(
     sets: Optional[List[str]] = SetOpt,
     jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="worker processes (default: cores)"),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
+    executor: Optional[str] = typer.Option(None, "--executor", help="where the cases run: pool (local processes, "
+                                           "default) or dask (a LocalCluster of --jobs workers, or --scheduler)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", envvar="HEVDP_SCHEDULER",
+                                            help="Dask scheduler address tcp://HOST:PORT (implies --executor dask)"),
 ):
     """Run a scenario's study and write summary.parquet, cases/ and plots/."""
     ls = _load(config, sets)
     dest = _out_dir(ls, out_dir)
     warn = (lambda m: None) if quiet else (lambda m: err.print(f"[yellow]warning:[/] {escape(m)}"))
     from .studies import registry
-    with _progress(quiet) as progress:
+    from .studies.executors import executor_from_options, use_executor  # issue 18: pool or Dask
+    with use_executor(executor_from_options(executor, scheduler, jobs)), _progress(quiet) as progress:
         summary = registry.run_study(ls, dest, cycle or None, progress, warn, jobs=jobs)
     answer = dest / "answer.md"
     if answer.exists() and not quiet:

@@ -36,6 +36,7 @@ from ..errors import InfeasibleError
 from ..io.parquet import read_metadata, write_parquet
 from . import sweep_status
 from .common import resolve_cycles
+from .executors import current_executor
 
 
 @dataclass(frozen=True)
@@ -187,6 +188,10 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
         collect(out, cases, ls)
         progress(f"{done}/{len(cases)} cases ({c.label})", done / len(cases))
 
+    executor = current_executor()  # issue 18: the cases on another executor (Dask)
+    if executor is not None and todo:
+        executor.run(fn, todo, ls.base_dir, out, finished)
+        return collect(out, cases, ls), failures
     args = (str(ls.base_dir), str(out), threads)
     if jobs == 1:
         for c in todo:

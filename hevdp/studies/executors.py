@@ -1,0 +1,194 @@
+"""Where the cases of a sweep run: the local process pool of ``sweep.run_cases`` (default), or
+Dask distributed (``hevdp run --executor dask`` / ``--scheduler tcp://HOST:PORT``).
+
+The seam: ``run_cases`` asks ``current_executor()``; ``None`` is its own process pool, else it
+hands the cases not yet done to ``executor.run(fn, todo, base_dir, out, finished)``, which
+calls ``finished(case_id, error)`` for every case as it completes (progress, failure records
+and the summary stay in ``run_cases``). The CLI sets the executor for a run with
+``use_executor``.
+
+With Dask the workers only compute: each returns (case id, the study's row, the trajectory as
+Arrow IPC bytes, error text) and the client writes the files atomically with
+``sweep.write_case``, exactly as the pool's workers do, so no shared filesystem is needed and
+resume (``sweep._done``) is unchanged. A worker that dies mid-case loses its task to the
+scheduler, which runs it again on another worker (up to ``distributed.scheduler.allowed-failures``
+deaths, then the case fails with ``KilledWorker`` as its reason and the sweep goes on).
+
+Numba on the workers: a worker process lives for the whole sweep, so it loads the kernels once
+(``hevdp.dp.codegen`` keeps them per process) from its host's kernel cache
+(``$HEVDP_CACHE_DIR``, default ``~/.cache/hevdp/kernels`` on that host); each case runs with
+``cores of the host // Dask threads on the host`` numba threads (``$HEVDP_NUMBA_THREADS`` on a
+worker overrides), so workers x threads does not exceed the cores.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from contextlib import contextmanager
+from contextvars import ContextVar
+from pathlib import Path
+from typing import Callable
+from urllib.parse import urlparse
+
+from ..errors import InputError
+
+EXECUTORS = ("pool", "dask")
+_CURRENT: ContextVar["DaskExecutor | None"] = ContextVar("hevdp_executor", default=None)
+
+
+def current_executor() -> "DaskExecutor | None":
+    """The executor of this run; ``None``: the local process pool of ``run_cases``."""
+    return _CURRENT.get()
+
+
+@contextmanager
+def use_executor(executor: "DaskExecutor | None"):
+    """Run the sweeps inside with ``executor`` (closed, with its cluster, at the end)."""
+    token = _CURRENT.set(executor)
+    try:
+        yield executor
+    finally:
+        _CURRENT.reset(token)
+        if executor is not None:
+            executor.close()
+
+
+def executor_from_options(kind: str | None, scheduler: str | None, workers: int | None = None,
+                          threads_per_worker: int = 1) -> "DaskExecutor | None":
+    """The executor of ``--executor`` / ``--scheduler`` (a scheduler address implies dask)."""
+    kind = kind or ("dask" if scheduler else "pool")
+    if kind not in EXECUTORS:
+        raise InputError(f"--executor: {kind!r} is not one of {', '.join(EXECUTORS)}")
+    if kind == "pool":
+        if scheduler:
+            raise InputError("--scheduler: needs --executor dask (the process pool has no scheduler)")
+        return None
+    if scheduler and urlparse(scheduler).scheme not in ("tcp", "tls", "inproc", "ucx", "ws", "wss"):
+        raise InputError(f"--scheduler: {scheduler!r} is not a Dask scheduler address (tcp://HOST:PORT)")
+    _import_distributed()
+    return DaskExecutor(scheduler, workers, threads_per_worker)
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise InputError("--executor dask: Dask distributed is not installed "
+                         "(pip install 'hevdp[cluster]')") from None
+    return distributed
+
+
+# --------------------------------------------------------------------------- worker side
+def _numba_threads(threads_on_host: dict[str, int]) -> int:
+    """Numba threads for a case on this worker: the host's cores shared by the Dask threads
+    on it (from the client's view of the cluster; a host it did not see counts this worker's
+    threads only); ``$HEVDP_NUMBA_THREADS`` overrides."""
+    if os.environ.get("HEVDP_NUMBA_THREADS"):
+        return max(1, int(os.environ["HEVDP_NUMBA_THREADS"]))
+    from distributed import get_worker
+    w = get_worker()
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    n = threads_on_host.get(urlparse(w.address).hostname or "", w.state.nthreads)
+    return max(1, cores // max(1, n))
+
+
+def dask_case(fn, case, base_dir: str, threads_on_host: dict[str, int]):
+    """A Dask task: compute one case, write nothing; (case id, row, trajectory IPC, error)."""
+    from .sweep import case_error, compute_case
+    try:
+        row, traj = compute_case(fn, case, base_dir, _numba_threads(threads_on_host))
+        return case.case_id, row, None if traj is None else _to_ipc(traj), None
+    except Exception as exc:  # reported with the case's parameters, the others go on
+        return case.case_id, None, None, case_error(exc)
+
+
+def _to_ipc(df) -> bytes:
+    import pyarrow as pa
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_stream(sink, table.schema) as w:
+        w.write_table(table)
+    return sink.getvalue().to_pybytes()
+
+
+def _from_ipc(data: bytes):
+    import pyarrow as pa
+    return pa.ipc.open_stream(data).read_all().to_pandas()
+
+
+# --------------------------------------------------------------------------- client side
+class DaskExecutor:
+    """Cases on Dask distributed: an existing scheduler (``scheduler``), or a ``LocalCluster``
+    of ``workers`` processes (default: cores, at most one per case) x ``threads_per_worker``,
+    started at the first sweep and closed with ``close``."""
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, threads_per_worker: int = 1):
+        self.scheduler = scheduler
+        self.workers = workers
+        self.threads_per_worker = threads_per_worker
+        self._cluster = None
+        self._client = None
+
+    def client(self, n_cases: int):
+        if self._client is not None:
+            return self._client
+        from distributed import Client, LocalCluster
+        try:
+            if self.scheduler:
+                self._client = Client(self.scheduler, timeout="20s")
+            else:
+                n = max(1, min(self.workers or os.cpu_count() or 1, n_cases))
+                self._cluster = LocalCluster(n_workers=n, threads_per_worker=self.threads_per_worker,
+                                             processes=True, dashboard_address=None,
+                                             silence_logs=logging.ERROR)
+                self._client = Client(self._cluster)
+        except OSError as exc:  # unreachable scheduler, timeout
+            self.close()
+            raise InputError(f"--scheduler {self.scheduler}: cannot reach the Dask scheduler ({exc})") from None
+        return self._client
+
+    def run(self, fn, todo: list, base_dir: Path, out: Path, finished: Callable[[str, str | None], None]) -> None:
+        """Compute ``todo`` on the cluster; write each result here as it comes, then ``finished``."""
+        from distributed import as_completed
+        from .sweep import case_error, write_case
+
+        client = self.client(len(todo))
+        threads_on_host = self._threads_on_host(client)
+        futures = {client.submit(dask_case, fn, c, str(base_dir), threads_on_host, pure=False): c for c in todo}
+        try:
+            for fut in as_completed(list(futures), loop=client.loop):  # not the default client's loop
+                c = futures.pop(fut)
+                try:
+                    _, row, ipc, err = fut.result()
+                except Exception as exc:  # KilledWorker (died too often), lost connection
+                    row, err = None, f"{type(exc).__name__}: {exc}"
+                if err is None:
+                    try:
+                        write_case(out, c, row, None if ipc is None else _from_ipc(ipc))
+                    except Exception as exc:
+                        err = case_error(exc)
+                fut.release()
+                finished(c.case_id, err)
+        except BaseException:  # an interrupt: what is written stays, nothing more runs
+            client.cancel(list(futures))
+            raise
+
+    @staticmethod
+    def _threads_on_host(client) -> dict[str, int]:
+        try:
+            info = client.scheduler_info(n_workers=-1)
+        except TypeError:  # distributed before 2025 lists every worker without the argument
+            info = client.scheduler_info()
+        hosts: dict[str, int] = {}
+        for addr, w in info.get("workers", {}).items():
+            host = urlparse(addr).hostname or ""
+            hosts[host] = hosts.get(host, 0) + int(w.get("nthreads", 1))
+        return hosts
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        self._client = self._cluster = None
