@@ -117,6 +117,23 @@ def _from_ipc(data: bytes):
     return pa.ipc.open_stream(data).read_all().to_pandas()
 
 
+def _ignore_interrupt_plugin():
+    """Worker plugin of a LocalCluster: Ctrl-C in the terminal reaches the worker processes
+    too; they ignore it and the client, which gets it as well, closes them (no traceback per
+    worker). The scheduler keeps it for workers the nanny restarts. (A class made here so
+    that importing this module does not import distributed.)"""
+    from distributed import WorkerPlugin
+
+    class IgnoreInterrupt(WorkerPlugin):
+        def setup(self, worker):
+            import signal
+            import threading
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    return IgnoreInterrupt()
+
+
 # --------------------------------------------------------------------------- client side
 class DaskExecutor:
     """Cases on Dask distributed: an existing scheduler (``scheduler``), or a ``LocalCluster``
@@ -141,8 +158,9 @@ class DaskExecutor:
                 n = max(1, min(self.workers or os.cpu_count() or 1, n_cases))
                 self._cluster = LocalCluster(n_workers=n, threads_per_worker=self.threads_per_worker,
                                              processes=True, dashboard_address=None,
-                                             silence_logs=logging.ERROR)
+                                             silence_logs=logging.CRITICAL)
                 self._client = Client(self._cluster)
+                self._client.register_plugin(_ignore_interrupt_plugin(), name="hevdp-ignore-sigint")
         except OSError as exc:  # unreachable scheduler, timeout
             self.close()
             raise InputError(f"--scheduler {self.scheduler}: cannot reach the Dask scheduler ({exc})") from None
