@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from contextlib import contextmanager
 from contextvars import ContextVar
 from pathlib import Path
@@ -80,24 +81,43 @@ def _import_distributed():
 
 
 # --------------------------------------------------------------------------- worker side
-def _numba_threads(threads_on_host: dict[str, int]) -> int:
-    """Numba threads for a case on this worker: the host's cores shared by the Dask threads
-    on it (from the client's view of the cluster; a host it did not see counts this worker's
-    threads only); ``$HEVDP_NUMBA_THREADS`` overrides."""
+_HOST_THREADS: dict[str, tuple[float, int]] = {}  # worker address -> (when asked, Dask threads on its host)
+
+
+def _threads_on_host(worker) -> int:
+    """The Dask threads of all workers on this worker's host, as the scheduler knows them
+    (asked at most every 30 s: workers of a SLURM job join while the sweep runs)."""
+    now = time.monotonic()
+    known = _HOST_THREADS.get(worker.address)
+    if known and now - known[0] < 30:
+        return known[1]
+    from distributed.utils import sync
+    host = urlparse(worker.address).hostname
+    try:
+        info = sync(worker.loop, worker.scheduler.identity)
+        n = sum(int(w.get("nthreads", 1)) for w in info["workers"].values() if w.get("host") == host)
+    except Exception:  # the scheduler busy or gone: this worker's own threads
+        n = 0
+    n = max(n, worker.state.nthreads)
+    _HOST_THREADS[worker.address] = (now, n)
+    return n
+
+
+def _numba_threads() -> int:
+    """Numba threads for a case on this worker: the host's cores (the ones this process may
+    use) shared by the Dask threads on the host; ``$HEVDP_NUMBA_THREADS`` overrides."""
     if os.environ.get("HEVDP_NUMBA_THREADS"):
         return max(1, int(os.environ["HEVDP_NUMBA_THREADS"]))
     from distributed import get_worker
-    w = get_worker()
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    n = threads_on_host.get(urlparse(w.address).hostname or "", w.state.nthreads)
-    return max(1, cores // max(1, n))
+    return max(1, cores // _threads_on_host(get_worker()))
 
 
-def dask_case(fn, case, base_dir: str, threads_on_host: dict[str, int]):
+def dask_case(fn, case, base_dir: str):
     """A Dask task: compute one case, write nothing; (case id, row, trajectory IPC, error)."""
     from .sweep import case_error, compute_case
     try:
-        row, traj = compute_case(fn, case, base_dir, _numba_threads(threads_on_host))
+        row, traj = compute_case(fn, case, base_dir, _numba_threads())
         return case.case_id, row, None if traj is None else _to_ipc(traj), None
     except Exception as exc:  # reported with the case's parameters, the others go on
         return case.case_id, None, None, case_error(exc)
@@ -172,8 +192,7 @@ class DaskExecutor:
         from .sweep import case_error, write_case
 
         client = self.client(len(todo))
-        threads_on_host = self._threads_on_host(client)
-        futures = {client.submit(dask_case, fn, c, str(base_dir), threads_on_host, pure=False): c for c in todo}
+        futures = {client.submit(dask_case, fn, c, str(base_dir), pure=False): c for c in todo}
         try:
             for fut in as_completed(list(futures), loop=client.loop):  # not the default client's loop
                 c = futures.pop(fut)
@@ -191,18 +210,6 @@ class DaskExecutor:
         except BaseException:  # an interrupt: what is written stays, nothing more runs
             client.cancel(list(futures))
             raise
-
-    @staticmethod
-    def _threads_on_host(client) -> dict[str, int]:
-        try:
-            info = client.scheduler_info(n_workers=-1)
-        except TypeError:  # distributed before 2025 lists every worker without the argument
-            info = client.scheduler_info()
-        hosts: dict[str, int] = {}
-        for addr, w in info.get("workers", {}).items():
-            host = urlparse(addr).hostname or ""
-            hosts[host] = hosts.get(host, 0) + int(w.get("nthreads", 1))
-        return hosts
 
     def close(self) -> None:
         if self._client is not None:
