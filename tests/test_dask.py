@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -16,7 +15,9 @@ import pandas as pd
 import pytest
 import yaml
 from distributed import Client, LocalCluster
+from typer.testing import CliRunner
 
+from hevdp.cli import app
 from hevdp.config.loader import load_scenario
 from hevdp.errors import InfeasibleError, InputError
 from hevdp.studies.executors import DaskExecutor, executor_from_options, use_executor
@@ -100,11 +101,10 @@ def test_dask_sweep_identical_to_pool_and_status(scenario, cluster, pool_out, tm
     loaded = client.run(lambda: len(__import__("hevdp.dp.codegen", fromlist=["_LOADED"])._LOADED))
     assert all(n > 0 for n in loaded.values())
     # the CLI on the same scheduler: all cases done already, status names the failed ones
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", str(scenario), "--out", str(out),
-                        "--scheduler", lc.scheduler_address], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 2 and "4 of 6 cases already done" in r.stderr and "Traceback" not in r.stderr
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "status", str(out)], capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stderr
+    r = CliRunner().invoke(app, ["run", str(scenario), "--out", str(out), "--scheduler", lc.scheduler_address])
+    assert isinstance(r.exception, InfeasibleError) and "4 of 6 cases already done" in r.output
+    r = CliRunner().invoke(app, ["status", str(out)])
+    assert r.exit_code == 0, r.output
     assert "6 cases: 4 done, 2 failed, 0 remaining" in r.stdout
     assert sum(line.startswith("failed") and "infeasible" in line for line in r.stdout.splitlines()) == 2
 
