@@ -38,16 +38,18 @@ ROOT = Path(__file__).resolve().parent.parent
 EXECUTORS = ("serial", "pool2", "dask1", "dask2")
 
 
-def scenario(tmp: Path) -> Path:
+def scenario(tmp: Path, n_cases: int = 20) -> Path:
     import numpy as np
     import yaml
     d = np.loadtxt(ROOT / "cycles" / "braunschweig.csv", delimiter=",", skiprows=1)[:301]
     cyc = tmp / "bs300.csv"
     np.savetxt(cyc, d, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
+    n_beta = max(1, n_cases // 4)
+    betas = [round(k / max(n_beta - 1, 1), 6) for k in range(n_beta)]
     sc = {"name": "dask_overhead", "vehicle": {"base": str(ROOT / "configs" / "vehicles" / "series_bus.yaml")},
           "cycle": {"name": str(cyc)}, "objective": {"kind": "cost"},
           "solver": {"soc_step": 0.01, "current_step_A": 10, "iterations": 2}, "output": {"plots": False},
-          "sweep": {"objective.beta": [0.0, 0.25, 0.5, 0.75, 1.0], "vehicle.battery.capacity_Ah": [40, 50, 60, 70]}}
+          "sweep": {"objective.beta": betas, "vehicle.battery.capacity_Ah": [40, 50, 60, 70]}}
     p = tmp / "sweep.yaml"
     p.write_text(yaml.safe_dump(sc))
     return p
@@ -95,13 +97,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", action="append", choices=EXECUTORS)
     ap.add_argument("--kind", action="append", choices=("noop", "coarse"), help="noop: cases that compute nothing")
+    ap.add_argument("--cases", type=int, default=20, help="number of cases (a multiple of 4; default 20)")
     ap.add_argument("--worker", nargs=4, metavar=("EXECUTOR", "KIND", "CONFIG", "OUT"), help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker:
         return worker(*a.worker)
     results = []
     with tempfile.TemporaryDirectory() as tmp:
-        config = scenario(Path(tmp))
+        config = scenario(Path(tmp), a.cases)
         for kind, name in [(k, n) for k in a.kind or ("noop", "coarse") for n in a.only or EXECUTORS]:
             before = loadavg()
             r = subprocess.run([sys.executable, __file__, "--worker", name, kind, str(config), f"{tmp}/{kind}-{name}"],
