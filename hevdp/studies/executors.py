@@ -106,9 +106,12 @@ def _threads_on_host(worker) -> int:
 def _numba_threads() -> int:
     """Numba threads for a case on this worker: the host's cores (the ones this process may
     use) shared by the Dask threads on the host; ``$HEVDP_NUMBA_THREADS`` overrides."""
-    if os.environ.get("HEVDP_NUMBA_THREADS"):
-        return max(1, int(os.environ["HEVDP_NUMBA_THREADS"]))
     from distributed import get_worker
+    env = os.environ.get("HEVDP_NUMBA_THREADS")
+    if env:
+        if not env.isdigit() or int(env) < 1:
+            raise InputError(f"HEVDP_NUMBA_THREADS on worker {get_worker().address}: {env!r} is not a positive integer")
+        return int(env)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return max(1, cores // _threads_on_host(get_worker()))
 
@@ -181,9 +184,11 @@ class DaskExecutor:
                                              silence_logs=logging.CRITICAL)
                 self._client = Client(self._cluster)
                 self._client.register_plugin(_ignore_interrupt_plugin(), name="hevdp-ignore-sigint")
-        except OSError as exc:  # unreachable scheduler, timeout
+        except OSError as exc:  # unreachable scheduler, timeout, no port for a LocalCluster
             self.close()
-            raise InputError(f"--scheduler {self.scheduler}: cannot reach the Dask scheduler ({exc})") from None
+            what = f"--scheduler {self.scheduler}: cannot reach the Dask scheduler" if self.scheduler \
+                else "--executor dask: cannot start a LocalCluster"
+            raise InputError(f"{what} ({exc})") from None
         return self._client
 
     def run(self, fn, todo: list, base_dir: Path, out: Path, finished: Callable[[str, str | None], None]) -> None:
