@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 from hevdp.cli import app
 from hevdp.config.loader import load_scenario
 from hevdp.errors import InfeasibleError, InputError
-from hevdp.studies.executors import DaskExecutor, executor_from_options, use_executor
+from hevdp.studies.executors import DaskExecutor, _numba_threads, executor_from_options, use_executor
 from hevdp.studies.reference import run_reference
 from hevdp.studies.sweep_status import status
 
@@ -100,6 +100,9 @@ def test_dask_sweep_identical_to_pool_and_status(scenario, cluster, pool_out, tm
     assert client.run(os.getpid) == pids
     loaded = client.run(lambda: len(__import__("hevdp.dp.codegen", fromlist=["_LOADED"])._LOADED))
     assert all(n > 0 for n in loaded.values())
+    # 2 workers x 1 thread on this host share its cores for numba: workers x threads <= cores
+    threads = client.gather([client.submit(_numba_threads, pure=False, workers=[w]) for w in pids])
+    assert threads == [max(1, len(os.sched_getaffinity(0)) // 2)] * 2
     # the CLI on the same scheduler: all cases done already, status names the failed ones
     r = CliRunner().invoke(app, ["run", str(scenario), "--out", str(out), "--scheduler", lc.scheduler_address])
     assert isinstance(r.exception, InfeasibleError) and "4 of 6 cases already done" in r.output
