@@ -10,7 +10,7 @@ Layout under the output folder::
 
     rows/case=<id>.parquet         one summary row per finished case (metadata: fingerprint)
     cases/case=<id>/part.parquet   the case's trajectory (partitioned dataset)
-    summary.parquet                all rows, rewritten after every finished case
+    summary.parquet                all rows, rewritten as cases finish (every >= 2 s) and at the end
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import itertools
 import json
 import multiprocessing as mp
 import os
+import time
 import traceback
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -175,6 +176,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     failures: list[tuple[Case, str]] = []
     by_id = {c.case_id: c for c in todo}
     done = skipped
+    summary_at = [float("-inf"), 0.0]  # issue 18: when the summary was last rewritten, how long it took
     progress(f"{done}/{len(cases)} cases", done / max(len(cases), 1))
 
     def finished(cid: str, err: str | None) -> None:
@@ -185,7 +187,13 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
         if err:
             failures.append((c, err))
             warn(f"case {cid} ({c.label}) failed: {err.splitlines()[0]}")
-        collect(out, cases, ls)
+        # issue 18: collect reads every row, so its cost grows with the sweep; rewriting it after
+        # each case capped a cluster's throughput. Now at most a sixth of the time goes to it
+        # (every >= 2 s); the rows record what is done, the summary is complete at the end.
+        t = time.monotonic()
+        if t - summary_at[0] >= max(2.0, 5 * summary_at[1]):
+            collect(out, cases, ls)
+            summary_at[:] = [time.monotonic(), time.monotonic() - t]
         progress(f"{done}/{len(cases)} cases ({c.label})", done / len(cases))
 
     executor = current_executor()  # issue 18: the cases on another executor (Dask)
