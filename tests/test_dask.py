@@ -20,6 +20,11 @@ from typer.testing import CliRunner
 from hevdp.cli import app
 from hevdp.config.loader import load_scenario
 from hevdp.errors import InfeasibleError, InputError
+
+try:  # run_cases turns a Ctrl-C into Interrupted (exit 130) where the interrupt handling has it
+    from hevdp.errors import Interrupted
+except ImportError:
+    Interrupted = KeyboardInterrupt
 from hevdp.studies.executors import DaskExecutor, _numba_threads, executor_from_options, use_executor
 from hevdp.studies.reference import run_reference
 from hevdp.studies.sweep_status import status
@@ -91,7 +96,7 @@ def test_dask_sweep_identical_to_pool_and_status(scenario, cluster, pool_out, tm
          progress=lambda m, f: fractions.append(f), warn=warnings.append)
     assert_same_results(pool_out, out)
     # progress counts every case across the cluster; failures come back with their reason
-    assert fractions[0] == 0 and fractions[-1] == 1 and len(fractions) == 7
+    assert fractions[0] == 0 and [round(f * 6, 9) for f in fractions if f > 0] == [1, 2, 3, 4, 5, 6]
     assert sum("capacity_Ah=5) failed: infeasible" in w for w in warnings) == 2
     st = status(out)
     assert (len(st.done), len(st.failed), len(st.remaining)) == (4, 2, 0)
@@ -146,7 +151,7 @@ def test_resume_after_interrupted_dask_sweep(scenario, cluster, pool_out, tmp_pa
         if frac >= 2 / 6:
             raise KeyboardInterrupt
 
-    with use_executor(DaskExecutor(lc.scheduler_address)), pytest.raises(KeyboardInterrupt):
+    with use_executor(DaskExecutor(lc.scheduler_address)), pytest.raises((KeyboardInterrupt, Interrupted)):
         run_reference(ls, out, None, interrupt, lambda m: None, jobs=2)
     st = status(out)  # the first case to finish is one of the two first submitted (feasible)
     assert len(st.done) >= 1 and len(st.done) + len(st.failed) == 2 and len(st.remaining) == 4
