@@ -14,7 +14,7 @@ from typing import List, Optional
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from . import __version__
@@ -40,7 +40,7 @@ def _progress(quiet: bool):
         yield lambda msg, frac: None
         return
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
-                  TimeElapsedColumn(), console=err, transient=False) as p:
+                  TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=err, transient=False) as p:
         task = p.add_task("starting", total=1.0)
 
         def update(msg: str, frac: float) -> None:
@@ -94,13 +94,18 @@ def run(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
     force: bool = typer.Option(False, "--force", help="replace an output folder of another scenario (atomically)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (output folder, summary rows) on stdout"),
+    executor: Optional[str] = typer.Option(None, "--executor", help="where the cases run: pool (local processes, "
+                                           "default) or dask (a LocalCluster of --jobs workers, or --scheduler)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", envvar="HEVDP_SCHEDULER",
+                                            help="Dask scheduler address tcp://HOST:PORT (implies --executor dask)"),
 ):
     """Run a scenario's study and write summary.parquet, cases/ and plots/."""
     from .api import run as run_scenario
     ls = _load(config, sets)
     dest = _out_dir(ls, out_dir)
     warn = (lambda m: None) if quiet else (lambda m: err.print(f"[yellow]warning:[/] {escape(m)}"))
-    with _progress(quiet) as progress:
+    from .studies.executors import executor_from_options, use_executor  # the pool or Dask (docs/sweeps.md)
+    with use_executor(executor_from_options(executor, scheduler, jobs)), _progress(quiet) as progress:
         summary = run_scenario(ls, dest, cycles=cycle or None, jobs=jobs, progress=progress, warn=warn,
                                force=force).summary
     if as_json:
@@ -113,6 +118,20 @@ def run(
     if not quiet:
         err.print(f"wrote {dest}/summary.parquet ({len(summary)} rows)")
         print_results(summary)
+
+
+@app.command()
+def status(out_dir: Path = typer.Argument(..., help="output folder of a sweep (hevdp run --out)")):
+    """Done / failed (with reasons) / remaining cases of the last sweep run into a folder."""
+    from .studies.sweep_status import status as sweep_status
+    st = sweep_status(out_dir)
+    out.print(f"{out_dir}: {st.total} cases: {len(st.done)} done, {len(st.failed)} failed, "
+              f"{len(st.remaining)} remaining", markup=False, highlight=False, soft_wrap=True)
+    for c in st.failed:
+        out.print(f"failed  {c['case_id']}  {c['label']}: {c['reason'].splitlines()[0] if c['reason'] else ''}",
+                  markup=False, highlight=False, soft_wrap=True)
+    for c in st.remaining:
+        out.print(f"remaining  {c['case_id']}  {c['label']}", markup=False, highlight=False, soft_wrap=True)
 
 
 @app.command()

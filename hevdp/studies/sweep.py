@@ -14,7 +14,7 @@ Layout under the output folder::
     rows/case=<id>.parquet         one summary row per finished case (metadata: fingerprint)
     cases/case=<id>/part.parquet   the case's trajectory (partitioned dataset)
     summary.parquet                the rows of every finished case of the scenario, rewritten
-                                   after every finished case
+                                   as cases finish (at most every 2 s) and at the end
 """
 
 from __future__ import annotations
@@ -46,7 +46,9 @@ from ..config.loader import LoadedScenario, apply_overrides, dump_yaml
 from ..config.schema import Scenario
 from ..errors import InfeasibleError, InputError, Interrupted
 from ..io.parquet import read_metadata, with_case_columns, write_parquet
+from . import sweep_status
 from .common import resolve_cycles
+from .executors import current_executor
 from .fuel_optimal import pass_progress
 
 
@@ -207,25 +209,41 @@ def check_finite(case: Case, row: dict, traj: "pd.DataFrame | None") -> None:
 CaseFn = Callable[[Case, Path], tuple[dict, "pd.DataFrame | None"]]
 
 
+def compute_case(fn: CaseFn, case: Case, base_dir: str, threads: int) -> tuple[dict, "pd.DataFrame | None"]:
+    """Run one case with ``threads`` numba threads, write nothing: (the study's row, trajectory)."""
+    import numba
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    row, traj = fn(case, Path(base_dir))
+    check_finite(case, row, traj)  # NaN in a physical column is a failed case, never a success
+    return row, traj
+
+
+def case_error(exc: Exception) -> str:
+    """A failed case's reason: the message of a user error, else the exception and traceback."""
+    return str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+
+
+def write_case(out: Path, case: Case, row: dict, traj: "pd.DataFrame | None") -> dict:
+    """Write a finished case's trajectory, then its row (atomic; the row marks it done);
+    returns the row as written (case id and parameters first). Used by every executor."""
+    row = {"case_id": case.case_id, **{f"param.{k}": v for k, v in case.assignments.items()}, **row}
+    yaml_text = dump_yaml(case.scenario)
+    extra = {"fingerprint": case.fingerprint, "case_id": case.case_id, "assignments": case.assignments,
+             "trajectory": traj is not None}
+    if traj is not None:
+        traj = with_case_columns(traj, case.case_id, str(row.get("cycle", Path(case.scenario.cycle.names[0]).stem)))
+        write_parquet(traj, Path(out) / "cases" / f"case={case.case_id}" / "part.parquet", yaml_text, extra)
+    write_parquet(pd.DataFrame([row]), Path(out) / "rows" / f"case={case.case_id}.parquet", yaml_text, extra)
+    return row
+
+
 def _run_one(fn: CaseFn, case: Case, base_dir: str, out: str, threads: int):
     """Worker: run one case and write its files; returns (case_id, row or None, error text)."""
     try:
-        import numba
-        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-        row, traj = fn(case, Path(base_dir))
-        check_finite(case, row, traj)
-        row = {"case_id": case.case_id, **{f"param.{k}": v for k, v in case.assignments.items()}, **row}
-        yaml_text = dump_yaml(case.scenario)
-        extra = {"fingerprint": case.fingerprint, "case_id": case.case_id, "assignments": case.assignments,
-                 "trajectory": traj is not None}
-        if traj is not None:
-            traj = with_case_columns(traj, case.case_id, str(row.get("cycle", Path(case.scenario.cycle.names[0]).stem)))
-            write_parquet(traj, Path(out) / "cases" / f"case={case.case_id}" / "part.parquet", yaml_text, extra)
-        write_parquet(pd.DataFrame([row]), Path(out) / "rows" / f"case={case.case_id}.parquet", yaml_text, extra)
-        return case.case_id, row, None
+        row, traj = compute_case(fn, case, base_dir, threads)
+        return case.case_id, write_case(Path(out), case, row, traj), None
     except Exception as exc:  # reported with the case's parameters, the others go on
-        msg = str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
-        return case.case_id, None, msg
+        return case.case_id, None, case_error(exc)
 
 
 _ALL_CASES: dict[int, tuple[LoadedScenario, list[Case]]] = {}
@@ -311,26 +329,38 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     skipped = len(cases) - len(todo)
     if skipped:
         warn(f"{skipped} of {len(cases)} cases already done with the same configuration: skipped")
+    sweep_status.write_manifest(out, cases)  # for `hevdp status`
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo) or 1))
     threads = max(1, (os.cpu_count() or 1) // jobs)
     failures: list[tuple[Case, str]] = []
     by_id = {c.case_id: c for c in todo}
     done = skipped
+    summary_at = [float("-inf"), 0.0]  # when the summary was last rewritten, how long it took
     progress(f"{done}/{len(cases)} cases", done / max(len(cases), 1))
 
     def finished(cid: str, err: str | None) -> None:
         nonlocal done
         c = by_id[cid]
         done += 1
+        sweep_status.record(out, c, err)  # failed/case=<id>.json, removed once done
         if err:
             failures.append((c, err))
             warn(f"case {cid} ({c.label}) failed: {err.splitlines()[0]}")
-        collect(out, cases, ls)
+        # collect reads every row, so its cost grows with the sweep; rewriting it after
+        # each case capped a cluster's throughput. Now at most a sixth of the time goes to it
+        # (every >= 2 s); the rows record what is done, the summary is complete at the end.
+        t = time.monotonic()
+        if t - summary_at[0] >= max(2.0, 5 * summary_at[1]):
+            collect(out, cases, ls)
+            summary_at[:] = [time.monotonic(), time.monotonic() - t]
         progress(f"{done}/{len(cases)} cases ({c.label})", done / len(cases))
 
+    executor = current_executor()  # the cases on another executor (Dask; docs/sweeps.md)
     args = (str(ls.base_dir), str(out), threads)
     try:
-        if jobs == 1:
+        if executor is not None and todo:
+            executor.run(fn, todo, ls.base_dir, out, finished)
+        elif jobs == 1:
             for c in todo:
                 # a single case runs in this process: report its DP passes
                 with pass_progress(progress, c.label) if len(todo) == 1 else nullcontext():
