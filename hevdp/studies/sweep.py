@@ -263,6 +263,8 @@ def _all_cases(ls: LoadedScenario, cases: list[Case]) -> list[Case]:
     full = _ALL_CASES[id(ls)][1]
     ids = {c.case_id for c in full}
     return full + [c for c in cases if c.case_id not in ids]
+
+
 def _die_with_parent(parent_pid: int) -> None:
     """Make this pool worker end when its parent dies (a SIGKILL of ``hevdp run`` must not leave
     orphan workers): on Linux the kernel sends SIGKILL (prctl PR_SET_PDEATHSIG); everywhere, a
