@@ -282,7 +282,7 @@ def test_output_folder_holds_one_scenario(tmp_path, cycles120):
     # a failing variant with --force leaves the old folder as it was
     before = {p.relative_to(out) for p in out.rglob("*")}
     r = hevdp("run", str(sc), "--out", str(out), "--quiet", "--force", "--set", "vehicle.battery.capacity_Ah=5")
-    assert r.returncode == 2
+    assert r.returncode == 3, r.stderr  # infeasible
     assert {p.relative_to(out) for p in out.rglob("*")} == before
     # a feasible variant with --force replaces the whole folder
     r = hevdp("run", str(sc), "--out", str(out), "--quiet", "--force", "--cycle", str(a),
