@@ -343,3 +343,14 @@ def test_huge_sweep_refused_before_expansion(tmp_path):
         assert time.monotonic() - t0 < 30
     r = hevdp("validate", str(cfg), env=env_with(HEVDP_MAX_CASES="nope"))
     assert r.returncode == 2 and "HEVDP_MAX_CASES: must be a whole number" in r.stderr
+
+
+def test_current_grid_too_fine_refused_before_allocation(tmp_path):
+    """current_step_A = 1e-4: the SOC increments alone would take ~78 GiB (numpy's raw
+    MemoryError on main)."""
+    r = hevdp("run", "configs/reference.yaml", "--out", str(tmp_path / "o"), "--quiet", "--cycle", "braunschweig",
+              "--set", "solver.current_step_A=1e-4", timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert re.search(r"the SOC increments \(1740 stages x 6,000,001 battery currents\) needs about 77\.8 GiB of "
+                     r"memory, but [0-9.]+ [GMT]iB is available: raise solver.current_step_A", r.stderr), r.stderr
+    assert "MemoryError" not in r.stderr and "Traceback" not in r.stderr

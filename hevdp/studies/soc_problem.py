@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dp.shift import ShiftProblem
+from ..limits import require_memory
 from ..models import series_dp as sd
 from ..models.series import SeriesBus, TractionDemand
 
@@ -57,6 +58,8 @@ def stage_exo(bus: SeriesBus, demand: TractionDemand) -> np.ndarray:
 def soc_shifts(bus: SeriesBus, controls_A: np.ndarray, n_stages: int, dt_s: float) -> np.ndarray:
     """SOC increment per stage and battery current (Coulomb counting), shape (N, nu)."""
     U = np.asarray(controls_A, dtype=float)
+    require_memory(8.0 * n_stages * U.size, f"the SOC increments ({n_stages} stages x {U.size:,} battery currents)",
+                   "raise solver.current_step_A (or solver.current_step_C; it sets the current grid)")
     return np.broadcast_to(bus.battery.soc_increment(U, dt_s), (n_stages, U.size)).copy()
 
 
