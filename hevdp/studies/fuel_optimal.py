@@ -10,7 +10,7 @@ import pandas as pd
 
 from ..config.schema import Scenario
 from ..cycles import kinematics
-from ..dp.shift import IDPResult, StageGrids, solve, solve_idp
+from ..dp.shift import IDPResult, ShiftProblem, StageGrids, solve, solve_idp
 from ..models.series import SeriesBus, Signals, balance_residual, evaluate
 from .common import CaseCycle
 from .soc_problem import build_soc_problem, control_grid
@@ -61,26 +61,31 @@ class CaseResult:
         }
 
     def trajectory(self) -> pd.DataFrame:
-        s, c = self.signals, self.cycle.cycle
-        n = s.battery_current_A.size
-        return pd.DataFrame({
-            "time_s": c.time_s[:n],
-            "speed_kmh": c.speed_mps[:n] * 3.6,
-            "soc": s.soc[:n],
-            "soc_next": s.soc[1:],
-            "battery_current_A": s.battery_current_A,
-            "battery_voltage_V": s.battery_voltage_V,
-            "battery_power_kW": s.battery_power_W / 1e3,
-            "battery_loss_kW": s.battery_loss_W / 1e3,
-            "egu_power_kW": s.egu_power_W / 1e3,
-            "egu_efficiency": s.egu_efficiency,
-            "fuel_rate_L_per_h": s.fuel_rate_L_per_s * 3600,
-            "traction_dc_power_kW": s.traction_dc_power_W / 1e3,
-            "wheel_power_kW": s.wheel_power_W / 1e3,
-            "brake_power_kW": s.brake_power_W / 1e3,
-            "motor_loss_kW": s.motor_loss_W / 1e3,
-            "aux_power_kW": s.aux_power_W / 1e3,
-        })
+        return trajectory_frame(self.cycle, self.signals)
+
+
+def trajectory_frame(cc: CaseCycle, s: Signals) -> pd.DataFrame:
+    """The trajectory columns of a case (a DP solution or a causal strategy's simulation)."""
+    c = cc.cycle
+    n = s.battery_current_A.size
+    return pd.DataFrame({
+        "time_s": c.time_s[:n],
+        "speed_kmh": c.speed_mps[:n] * 3.6,
+        "soc": s.soc[:n],
+        "soc_next": s.soc[1:],
+        "battery_current_A": s.battery_current_A,
+        "battery_voltage_V": s.battery_voltage_V,
+        "battery_power_kW": s.battery_power_W / 1e3,
+        "battery_loss_kW": s.battery_loss_W / 1e3,
+        "egu_power_kW": s.egu_power_W / 1e3,
+        "egu_efficiency": s.egu_efficiency,
+        "fuel_rate_L_per_h": s.fuel_rate_L_per_s * 3600,
+        "traction_dc_power_kW": s.traction_dc_power_W / 1e3,
+        "wheel_power_kW": s.wheel_power_W / 1e3,
+        "brake_power_kW": s.brake_power_W / 1e3,
+        "motor_loss_kW": s.motor_loss_W / 1e3,
+        "aux_power_kW": s.aux_power_W / 1e3,
+    })
 
 
 def run_solver(sc: Scenario, prob, solve_fn, solve_idp_fn, on_iteration=None, method: str | None = None) -> IDPResult:
@@ -93,6 +98,22 @@ def run_solver(sc: Scenario, prob, solve_fn, solve_idp_fn, on_iteration=None, me
     if on_iteration:
         on_iteration(0, sol)
     return IDPResult([sol])
+
+
+def case_problem(sc: Scenario, bus: SeriesBus, cc: CaseCycle, soc0: float | None = None,
+                 soc_final: float | None | str = "scenario", engine_off_at_zero: bool = False,
+                 surplus_W: float = 0.0) -> ShiftProblem:
+    """The one-state DP problem of a case with the scenario's grids and SOC targets."""
+    st, so = sc.study, sc.solver
+    U = controls_for(sc, bus)
+    xf = st.soc_final if soc_final == "scenario" else soc_final
+    beta = sc.objective.beta if sc.objective.kind == "cost" else 0.0
+    return build_soc_problem(
+        bus, cc.demand, U, st.soc0 if soc0 is None else soc0, xf, so.soc_final_tolerance, cc.cycle.dt_s,
+        soc_bounds=(st.soc_min, st.soc_max), beta=beta,
+        terminal_weight=so.terminal_penalty if (so.terminal == "penalty" and xf is not None) else None,
+        engine_off_at_zero=engine_off_at_zero, surplus_W=surplus_W,
+    )
 
 
 def solve_case(
@@ -108,18 +129,9 @@ def solve_case(
 ) -> CaseResult:
     """The one-state DP of a case with the scenario's solver settings. ``engine_off_at_zero``
     and ``surplus_W``: the "engine off when not needed" variant of 6.6 (see series_dp)."""
-    st, so = sc.study, sc.solver
-    U = controls_for(sc, bus)
-    xf = st.soc_final if soc_final == "scenario" else soc_final
-    beta = sc.objective.beta if sc.objective.kind == "cost" else 0.0
-    prob = build_soc_problem(
-        bus, cc.demand, U, st.soc0 if soc0 is None else soc0, xf, so.soc_final_tolerance, cc.cycle.dt_s,
-        soc_bounds=(st.soc_min, st.soc_max), beta=beta,
-        terminal_weight=so.terminal_penalty if (so.terminal == "penalty" and xf is not None) else None,
-        engine_off_at_zero=engine_off_at_zero, surplus_W=surplus_W,
-    )
+    prob = case_problem(sc, bus, cc, soc0, soc_final, engine_off_at_zero, surplus_W)
     res = run_solver(sc, prob, solve, solve_idp, on_iteration, method)
     fin = res.final
     zero = np.zeros(fin.control.size) if engine_off_at_zero else None
     sig = evaluate(bus, cc.demand, fin.x, fin.control, zero_power_fuel_L_per_s=zero)
-    return CaseResult(cc, res, sig, fin.grids.n, U.size, bus)
+    return CaseResult(cc, res, sig, fin.grids.n, prob.controls.size, bus)
