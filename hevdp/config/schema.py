@@ -268,15 +268,97 @@ class MotorSizingConfig(_Strict):
         return self
 
 
+STRATEGIES = ("thermostat", "power_follower", "ecms_const", "ecms_dis_ch", "ecms_dp", "aecms")
+
+
+class ThermostatConfig(_Strict):
+    """EGU on/off with SOC hysteresis at a fixed power (thesis 3.1, docs/causal.md)."""
+
+    soc_on: float = Field(0.83, ge=0, le=1, description="the EGU starts when SOC falls below this, -")
+    soc_off: float = Field(0.87, ge=0, le=1, description="the EGU stops when SOC rises above this, -")
+    power_kW: float | None = Field(None, gt=0, description="EGU power while on, kW (null: its best-efficiency point)")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not self.soc_on < self.soc_off:
+            raise ValueError(f"soc_on ({self.soc_on:g}) must be < soc_off ({self.soc_off:g})")
+        return self
+
+
+class PowerFollowerConfig(_Strict):
+    """EGU follows the electrical demand with a proportional SOC correction (thesis 3.1)."""
+
+    soc_ref: float = Field(0.85, ge=0, le=1, description="SOC the correction steers to, -")
+    gain_kW_per_percent: float = Field(5.0, ge=0, le=1e3, description="extra EGU power per % SOC below soc_ref, kW")
+    min_power_kW: float = Field(10.0, ge=0, description="requests below this leave the EGU at zero power, kW")
+
+
+class EcmsConfig(_Strict):
+    """ECMS (eq. 3.32/3.34) and its bisection on s so that SOC_N = SOC_0 (a-causal tuning)."""
+
+    s_min: float = Field(1.0, gt=0, le=100, description="lower end of the bisection bracket of s, -")
+    s_max: float = Field(8.0, gt=0, le=100, description="upper end of the bisection bracket of s, -")
+    soc_tolerance: float = Field(1e-3, gt=0, le=0.1, description="|SOC_N - SOC_0| the bisection must reach, -")
+    max_iterations: int = Field(60, ge=1, le=200, description="bisection steps at most")
+    eta_el: float = Field(0.9, gt=0, le=1, description="electrical path efficiency eta_EL of eq. 3.35/3.36 "
+                                                        "(s_dis / s_ch = 1 / eta_EL^2), assumption (docs/causal.md)")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not self.s_min < self.s_max:
+            raise ValueError(f"s_min ({self.s_min:g}) must be < s_max ({self.s_max:g})")
+        return self
+
+
+class AecmsConfig(_Strict):
+    """Adaptive ECMS, eq. 3.43-3.44: s(t) = s_0 p_p(SOC) p_i(SOC)."""
+
+    s0: float | None = Field(None, gt=0, le=100, description="initial/base equivalence factor s_0, - "
+                                                              "(null: the ECMS optimum of each training cycle)")
+    train_cycles: list[str] | None = Field(None, description="cycles whose constant-s optimum gives s_0 "
+                                                              "(null: the case's own cycle)")
+    soc_ref: float = Field(0.85, ge=0, le=1, description="SOC_ref of eq. 3.43, -")
+    soc_min: float = Field(0.75, ge=0, lt=1, description="SOC_min of eq. 3.43 (scales the P-term), -")
+    n_soc: int = Field(1, ge=0, le=10, description="order n_SOC of the P-term (exponent 2 n_SOC + 1)")
+    soc_tol: float = Field(0.01, gt=0, le=1, description="SOC_tol of the I-term's tanh, -")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not self.soc_min < self.soc_ref:
+            raise ValueError(f"soc_min ({self.soc_min:g}) must be < soc_ref ({self.soc_ref:g})")
+        if self.train_cycles is not None and not self.train_cycles:
+            raise ValueError("train_cycles needs one or more cycles (or null)")
+        return self
+
+
+class CausalConfig(_Strict):
+    """Causal operating strategies benchmarked against the DP optimum (thesis ch. 3, docs/causal.md)."""
+
+    strategies: list[Literal[STRATEGIES]] = Field(default_factory=lambda: list(STRATEGIES),
+                                                  description="strategies to simulate")
+    thermostat: ThermostatConfig = ThermostatConfig()
+    power_follower: PowerFollowerConfig = PowerFollowerConfig()
+    ecms: EcmsConfig = EcmsConfig()
+    aecms: AecmsConfig = AecmsConfig()
+
+    @field_validator("strategies")
+    @classmethod
+    def _nonempty(cls, v):
+        if not v:
+            raise ValueError("needs one or more strategies")
+        return v
+
+
 class StudyConfig(_Strict):
     kind: Literal["reference", "periodic", "cost_optimal", "sizing_sources", "thermal", "start_stop",
-                  "sizing_motors"] = Field(
+                  "sizing_motors", "causal"] = Field(
         "reference", description="which thesis study")
     costs: CostStudyConfig = CostStudyConfig()
     sizing: SizingConfig = SizingConfig()
     thermal: ThermalConfig = ThermalConfig()
     start_stop: StartStopConfig = StartStopConfig()
     motors: MotorSizingConfig = MotorSizingConfig()
+    causal: CausalConfig = CausalConfig()
     soc0: float = Field(0.85, ge=0, le=1, description="initial SOC")
     soc_final: float | None = Field(0.85, ge=0, le=1, description="final SOC (null: free, periodic study)")
     soc_min: float = Field(0.0, ge=0, lt=1, description="lowest admissible SOC")
@@ -291,6 +373,13 @@ class StudyConfig(_Strict):
         for v in [self.soc0, *self.soc0_values]:
             if not self.soc_min <= v <= self.soc_max:
                 raise ValueError(f"initial SOC {v} outside [soc_min, soc_max]")
+        if self.kind == "causal":
+            c = self.causal
+            for key, v in (("thermostat.soc_on", c.thermostat.soc_on), ("thermostat.soc_off", c.thermostat.soc_off),
+                           ("power_follower.soc_ref", c.power_follower.soc_ref), ("aecms.soc_ref", c.aecms.soc_ref)):
+                if not self.soc_min <= v <= self.soc_max:
+                    raise ValueError(f"study.causal.{key} = {v:g} outside the SOC window [soc_min, soc_max] = "
+                                     f"[{self.soc_min:g}, {self.soc_max:g}]")
         return self
 
 

@@ -1,0 +1,69 @@
+"""Figures of the causal-strategy study (docs/causal.md): SOC of every strategy over the DP
+optimum per cycle, the equivalence factor s(t) of eq. 3.42 and of the A-ECMS, fuel gap bars."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+from .common import save
+
+
+def _slug(text: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "_-." else "_" for ch in text)[:80]
+
+
+def soc_over_optimum(traj: pd.DataFrame, title: str, path: Path) -> Path:
+    fig, ax = plt.subplots(figsize=(9, 4))
+    t = traj["time_s"].to_numpy()
+    for col in [c for c in traj.columns if c.startswith("soc_") and c != "soc_next"]:
+        ax.plot(t, traj[col], lw=0.8, label=col[4:])
+    ax.plot(t, traj["soc"], color="black", lw=1.6, label="DP optimum")
+    ax.set_xlabel("time (s)"); ax.set_ylabel("SOC (-)"); ax.grid(alpha=0.3)
+    ax.set_title(f"{title}: SOC of the causal strategies over the DP optimum")
+    ax.legend(fontsize=7, ncol=3)
+    return save(fig, path)
+
+
+def equivalence_factor(traj: pd.DataFrame, title: str, path: Path) -> Path:
+    fig, ax = plt.subplots(figsize=(9, 4))
+    t = traj["time_s"].to_numpy()
+    ax.plot(t, traj["s_dp"], color="black", lw=1.0, label="DP, eq. 3.42")
+    for col in [c for c in traj.columns if c.startswith("s_aecms") or c == "s_ecms_const"]:
+        ax.plot(t, traj[col], lw=0.8, label=col[2:])
+    ax.set_xlabel("time (s)"); ax.set_ylabel("equivalence factor s (-)"); ax.grid(alpha=0.3)
+    ax.set_title(f"{title}: s(t) of the DP optimum (eq. 3.42) and of the A-ECMS (eq. 3.43)")
+    ax.legend(fontsize=7, ncol=3)
+    return save(fig, path)
+
+
+def fuel_gap_bars(summary: pd.DataFrame, path: Path) -> Path:
+    ok = summary[summary["feasible"] & (summary["strategy"] != "dp_optimum")]
+    cycles = list(dict.fromkeys(ok["cycle"]))
+    strategies = list(dict.fromkeys(ok["strategy"]))
+    fig, ax = plt.subplots(figsize=(10, 4))
+    width = 0.8 / max(len(cycles), 1)
+    x = np.arange(len(strategies))
+    for q, cyc in enumerate(cycles):
+        g = ok[ok["cycle"] == cyc].set_index("strategy")
+        vals = [g["gap_to_optimum_pct"].get(s, np.nan) for s in strategies]
+        ax.bar(x + (q - (len(cycles) - 1) / 2) * width, vals, width, label=cyc)
+    ax.set_xticks(x, strategies, rotation=30, ha="right", fontsize=8)
+    ax.axhline(0.0, color="black", lw=0.8)
+    ax.set_ylabel("SOC-corrected fuel above the DP optimum (%)"); ax.grid(alpha=0.3, axis="y")
+    ax.set_title("Fuel gap of the causal strategies to the DP optimum")
+    ax.legend(fontsize=8)
+    return save(fig, path)
+
+
+def causal_figures(summary: pd.DataFrame, traces: dict[str, pd.DataFrame], pdir: Path) -> list[Path]:
+    paths = []
+    for label, traj in traces.items():
+        name = label.replace("cycle.name=", "")
+        paths.append(soc_over_optimum(traj, name, pdir / f"soc_{_slug(name)}.png"))
+        paths.append(equivalence_factor(traj, name, pdir / f"s_{_slug(name)}.png"))
+    paths.append(fuel_gap_bars(summary, pdir / "fuel_gap.png"))
+    return paths
