@@ -7,7 +7,7 @@ HEVDP  := $(BIN)/hevdp
 # Orange County is not shipped (redistribution terms unclear); use the shared copy if present.
 export HEVDP_CYCLE_PATH ?= $(shell [ -d ../shared/cycles ] && cd ../shared/cycles && pwd)
 
-.PHONY: run test bench setup models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop clean help
+.PHONY: run test bench setup models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop causal clean help
 
 help:
 	@echo "make run        set up .venv and run the reference study (configs/reference.yaml)"
@@ -22,6 +22,7 @@ help:
 	@echo "make sizing-supercap  motor sizes with a supercap (thesis 6.3.3, Tables 6.7/6.8) (long)"
 	@echo "make thermal    battery thermal management (thesis 6.5): Table 6.15, Fig. 6.27 -> results/thermal/"
 	@echo "make start-stop engine start/stop over t_idle,min (thesis 6.6): Figs. 6.29/6.30 -> results/start_stop/"
+	@echo "make causal     causal strategies (thermostat, ECMS, A-ECMS) against the DP optimum (ch. 3) -> results/causal/"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -87,6 +88,11 @@ thermal: $(STAMP)
 start-stop: $(STAMP)
 	$(HEVDP) run configs/start_stop.yaml --out results/start_stop
 	@mkdir -p results/tables && cp results/start_stop/tables/*.md results/tables/
+
+# thermostat, power follower, ECMS, A-ECMS against the DP optimum (thesis ch. 3, docs/causal.md)
+causal: $(STAMP)
+	$(HEVDP) run configs/causal.yaml --out results/causal
+	@mkdir -p results/tables && cp results/causal/tables/causal.md results/tables/
 
 cost-tables:
 	@mkdir -p results/tables && cp results/cost_optimal/tables/*.md results/tables/ && echo "tables -> results/tables/"
