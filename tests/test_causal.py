@@ -24,7 +24,6 @@ from conftest import cycle_file, slice_demand
 ROOT = Path(__file__).resolve().parents[1]
 DSOC = 1e-3            # DP grid of these tests
 DI = 5.0               # current grid, A
-GAP_TOL = 0.3e-2       # DP grid error allowed below the optimum (relative, see docs/causal.md)
 
 
 @pytest.fixture(scope="module")
@@ -78,33 +77,48 @@ def _strategies(prob, bus, rng):
     yield cs.simulate(prob, bus, "ecms", kn.ECMS, s_traj=np.full(N, rng.uniform(2.0, 4.0)))
     yield cs.simulate(prob, bus, "ecms_dis_ch", kn.ECMS_DIS_CH, q=(rng.uniform(3.0, 4.0), rng.uniform(2.0, 3.0)))
     yield cs.simulate(prob, bus, "aecms", kn.AECMS, q=(rng.uniform(2.5, 3.5), 0.85, 0.75, 1, 0.01))
-    sol = solve(prob, StageGrids.full(0.0, 1.0, DSOC, N))
+    sol = solve(prob, StageGrids.full(*prob.x_bounds, DSOC, N))
     s = cs.dp_equivalence_factor(prob, bus, sol.grids, sol.x)
     yield cs.simulate(prob, bus, "ecms_dp", kn.ECMS, s_traj=cs.hold_nan(s["s"], s["s_initial"]))
 
 
+WINDOW = (0.7, 1.0)   # SOC window of the property test (strategies and DP alike)
+DI_LATTICE = 10.0     # current grid of the property test, A
+
+
+def lattice_grids(bus, n_stages, x0=0.85):
+    """The SOC grid on which the DP is exact for the current grid: spacing = the SOC step of
+    one current step (Coulomb counting), aligned with x0, covering every lattice state in
+    WINDOW. Every next state of every control is then a node: no interpolation."""
+    step = DI_LATTICE * 1.0 / (3600.0 * bus.battery.capacity_Ah)
+    g0 = x0 - np.floor((x0 - WINDOW[0]) / step + 1e-9) * step
+    n = int(np.floor((WINDOW[1] - g0) / step + 1e-9)) + 1
+    return StageGrids(np.full(n_stages + 1, g0), step, n)
+
+
 def test_dp_optimum_never_above_corrected_fuel(bus, demands):
-    """Property over random short cuts and random strategy parameters: with the correction
-    fuel + F*(SOC_0) - F*(SOC_N) (a DP solve to the strategy's own SOC_N, same model and SOC
-    window), no strategy comes out below the optimum F*(SOC_0) by more than the DP's grid
-    error GAP_TOL. The linear correction is not tested this way: it can (docs/causal.md)."""
+    """Property over random short cuts and random strategy parameters: the corrected fuel
+    fuel + F*(SOC_0) - F*(SOC_N) (F*: the DP to the strategy's own SOC_N, same model, current
+    grid and SOC window) never falls below the optimum F*(SOC_0). The DP runs on the lattice
+    grid, where it is exact for the current grid; costs are the DP's objective (the stage
+    costs) on both sides. On an ordinary SOC grid the DP lies above the exact optimum by its
+    interpolation error, so a near-optimal strategy can come out slightly below it: the
+    study's negative gaps of a few 0.01 % (docs/causal.md), bounded here by that error."""
     rng = np.random.default_rng(17)
-    worst = np.inf
-    for trial in range(4):
+    for trial in range(3):
         name = ("braunschweig", "manhattan")[trial % 2]
-        n = int(rng.integers(60, 120))
+        n = int(rng.integers(40, 90))
         k0 = int(rng.integers(0, demands[name].wheel_power_W.size - n))
         d = slice_demand(demands[name], k0, k0 + n)
-        prob, sol = dp(bus, d)
-        f0 = fuel_L(bus, d, sol.x, sol.control)
+        prob = build_soc_problem(bus, d, control_grid(-120.0, 480.0, DI_LATTICE), 0.85, 0.85, 2e-5, 1.0, soc_bounds=WINDOW)
+        grids = lattice_grids(bus, n)
+        f0 = solve(prob, grids).cost
+        f0_grid = solve(prob, StageGrids.full(*WINDOW, DSOC, n)).cost
+        assert f0 <= f0_grid + 1e-12          # the ordinary grid is above the exact optimum
         for sim in _strategies(prob, bus, rng):
-            f = fuel_L(bus, d, sim.x, sim.control)
-            _, sol_n = dp(bus, d, soc_final=sim.soc_final)
-            corrected = f + f0 - fuel_L(bus, d, sol_n.x, sol_n.control)
-            margin = (corrected - f0) / f0
-            worst = min(worst, margin)
-            assert margin >= -GAP_TOL, (name, k0, n, sim.strategy, sim.soc_final, margin)
-    assert np.isfinite(worst)
+            fn = solve(dataclasses.replace(prob, x_final=sim.soc_final), grids).cost
+            corrected = float(np.sum(sim.stage_cost)) + f0 - fn
+            assert corrected >= f0 - 1e-12 * f0, (name, k0, n, sim.strategy, sim.soc_final, corrected - f0)
 
 
 @pytest.mark.parametrize("tol", [1e-3, 2e-4])
