@@ -60,9 +60,9 @@ def fuel_gap_bars(summary: pd.DataFrame, path: Path) -> Path:
 
 
 def causal_figures(summary: pd.DataFrame, traces: dict[str, pd.DataFrame], pdir: Path) -> list[Path]:
+    """``traces``: per case label (the cycle's name and any other sweep assignment) its trajectory."""
     paths = []
-    for label, traj in traces.items():
-        name = label.replace("cycle.name=", "")
+    for name, traj in traces.items():
         paths.append(soc_over_optimum(traj, name, pdir / f"soc_{_slug(name)}.png"))
         paths.append(equivalence_factor(traj, name, pdir / f"s_{_slug(name)}.png"))
     paths.append(fuel_gap_bars(summary, pdir / "fuel_gap.png"))

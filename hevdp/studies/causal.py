@@ -9,7 +9,7 @@ adaptive ECMS of eq. 3.43-3.44 with s_0 from each training cycle's constant-s op
 
 Fair comparison: a strategy that ends at SOC_N != SOC_0 is charged the fuel the optimum
 needs to end at SOC_0 instead of SOC_N: fuel_corrected = fuel + F*(SOC_0) - F*(SOC_N), with
-F*(x) the DP optimum to the final SOC x (a second DP solve with the same settings). Then
+F*(x) the DP optimum to the final SOC x (one full-grid DP pass per SOC_N, both terms alike). Then
 fuel_corrected >= F*(SOC_0) holds exactly when fuel >= F*(SOC_N): DP optimality on the same
 model, no linearisation. The linear correction with the DP's price of SOC_0 (eq. 3.42 at
 stage 0) is reported beside it (``fuel_corrected_linear_L``).
@@ -47,7 +47,9 @@ def engine_starts(egu_power_W: np.ndarray) -> int:
 
 
 class Optimum:
-    """The DP optimum of a case and F*(SOC_N) for other final SOCs (cached)."""
+    """The DP optimum of a case (the scenario's solver settings) and the SOC correction
+    F*(SOC_0) - F*(SOC_N): both terms by one full-grid DP pass (the scenario's soc_step, the
+    first IDP pass), so that their grid errors largely cancel; cached per SOC_N."""
 
     def __init__(self, sc: Scenario, bus: SeriesBus, cc: CaseCycle):
         self.sc, self.bus, self.cc = sc, bus, cc
@@ -62,16 +64,20 @@ class Optimum:
     def fuel(self, signals) -> float:
         return float(np.sum(signals.fuel_rate_L_per_s) * self.cc.cycle.dt_s)
 
-    def fuel_to(self, soc_final: float) -> float:
-        """F*(soc_final): the optimum from SOC_0 to soc_final with the same solver settings."""
-        if abs(soc_final - self.target) <= self.sc.solver.soc_final_tolerance:
-            return self.fuel_L
+    def _one_pass(self, soc_final: float) -> float:
         key = round(soc_final, 9)
         if key not in self._at:
             prob = case_problem(self.sc, self.bus, self.cc, soc_final=soc_final)
-            fin = run_solver(self.sc, prob, solve, solve_idp).final
+            fin = run_solver(self.sc, prob, solve, solve_idp, method="dp").final
             self._at[key] = self.fuel(evaluate(self.bus, self.cc.demand, fin.x, fin.control))
         return self._at[key]
+
+    def correction(self, soc_final: float) -> float:
+        """F*(SOC_0) - F*(soc_final): the fuel the optimum needs to end at its target instead
+        of soc_final (0 within the final band)."""
+        if abs(soc_final - self.target) <= self.sc.solver.soc_final_tolerance:
+            return 0.0
+        return self._one_pass(self.target) - self._one_pass(soc_final)
 
 
 def _row(opt: Optimum, sim: cs.Simulation, s_initial: float, label: str, causal: bool, extra: dict) -> tuple[dict, object]:
@@ -80,9 +86,9 @@ def _row(opt: Optimum, sim: cs.Simulation, s_initial: float, label: str, causal:
     soc_n = sim.soc_final
     method = "none (SOC_N within the DP's final band)"
     try:
-        corrected = fuel + opt.fuel_L - opt.fuel_to(soc_n)
+        corrected = fuel + opt.correction(soc_n)
         if abs(soc_n - opt.target) > opt.sc.solver.soc_final_tolerance:
-            method = "dp: fuel + F*(SOC_0) - F*(SOC_N)"
+            method = "dp: fuel + F*(SOC_0) - F*(SOC_N), one full-grid pass each"
     except InfeasibleError as exc:  # the DP to SOC_N failed on its grids: fall back, say so
         corrected = float("nan")
         method = f"dp failed ({str(exc).splitlines()[0]})"
@@ -172,14 +178,15 @@ def causal_case(sc: Scenario, base_dir: Path, train_cycles: list[str], progress=
             add(name, False, lambda: cs.simulate(prob, bus, name, kn.ECMS, s_traj=s))
         elif name == "aecms":
             a = cfg.aecms
-            for train in (train_cycles or [cc.name]):
+            for train in (train_cycles or [None]):   # None: the case's own cycle
                 if a.s0 is not None:
                     s0, src = a.s0, "s0"
                 else:
                     try:
                         src, s0 = _train_s0(sc, bus, train, cc, prob, target, own_const)
                     except InfeasibleError as exc:
-                        rows.append(_failed(cc, f"aecms:{train}", exc, {"train_cycle": str(train)}))
+                        src = cc.name if train is None else str(train)
+                        rows.append(_failed(cc, f"aecms:{src}", exc, {"train_cycle": src}))
                         continue
                 q = (s0, a.soc_ref, a.soc_min, a.n_soc, a.soc_tol)
                 add(f"aecms:{src}", src != cc.name, lambda: cs.simulate(prob, bus, "aecms", kn.AECMS, q=q),
@@ -189,11 +196,11 @@ def causal_case(sc: Scenario, base_dir: Path, train_cycles: list[str], progress=
     return rows, traj
 
 
-def _train_s0(sc: Scenario, bus: SeriesBus, train: str, cc: CaseCycle, prob: ShiftProblem, target: float,
+def _train_s0(sc: Scenario, bus: SeriesBus, train: str | None, cc: CaseCycle, prob: ShiftProblem, target: float,
               own: cs.Simulation | None) -> tuple[str, float]:
     """(training cycle's name, s_0 of the A-ECMS): the constant-s ECMS optimum (SOC_N = SOC_0)
     of the training cycle."""
-    tc = case_cycle(bus, train, sc.cycle.dt_s, sc.cycle.repetitions)
+    tc = cc if train is None else case_cycle(bus, train, sc.cycle.dt_s, sc.cycle.repetitions)
     if tc.name == cc.name:
         sim = own if own is not None else _ecms_const(sc, prob, bus, target)
     else:
@@ -259,7 +266,8 @@ def run_causal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: 
         rows += case_rows
         write_parquet(traj, out / "cases" / f"case={case.case_id}" / "part.parquet", dump_yaml(case.scenario),
                       {"case_id": case.case_id, "assignments": case.assignments})
-        traces[case.label] = traj
+        other = ", ".join(f"{k}={v}" for k, v in case.assignments.items() if k != "cycle.name")
+        traces[case_rows[0]["cycle"] + (f" ({other})" if other else "")] = traj
         summary = _frame(rows)
         write_parquet(summary, out / "summary.parquet", yaml_text)
     summary = _frame(rows)
