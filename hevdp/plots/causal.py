@@ -41,14 +41,15 @@ def equivalence_factor(traj: pd.DataFrame, title: str, path: Path) -> Path:
 
 
 def fuel_gap_bars(summary: pd.DataFrame, path: Path) -> Path:
+    """``summary`` with a column ``label``: the strategy and its sweep assignment (one bar each)."""
     ok = summary[summary["feasible"] & (summary["strategy"] != "dp_optimum")]
     cycles = list(dict.fromkeys(ok["cycle"]))
-    strategies = list(dict.fromkeys(ok["strategy"]))
+    strategies = list(dict.fromkeys(ok["label"]))
     fig, ax = plt.subplots(figsize=(10, 4))
     width = 0.8 / max(len(cycles), 1)
     x = np.arange(len(strategies))
     for q, cyc in enumerate(cycles):
-        g = ok[ok["cycle"] == cyc].set_index("strategy")
+        g = ok[ok["cycle"] == cyc].set_index("label")
         vals = [g["gap_to_optimum_pct"].get(s, np.nan) for s in strategies]
         ax.bar(x + (q - (len(cycles) - 1) / 2) * width, vals, width, label=cyc)
     ax.set_xticks(x, strategies, rotation=30, ha="right", fontsize=8)

@@ -208,7 +208,15 @@ def _train_s0(sc: Scenario, bus: SeriesBus, train: str | None, cc: CaseCycle, pr
     return tc.name, float(sim.info["s"])
 
 
+def _sweep_label(r) -> str:
+    """The case's sweep assignments other than the cycle ('' without a sweep)."""
+    parts = [f"{k[6:]}={r[k]}" for k in r.index if k.startswith("param.") and k != "param.cycle.name"]
+    return f" ({', '.join(parts)})" if parts else ""
+
+
 def causal_tables(summary: pd.DataFrame) -> str:
+    summary = summary.copy()
+    summary["label"] = [r["strategy"] + _sweep_label(r) for _, r in summary.iterrows()]
     ok = summary[summary["feasible"]]
     lines = ["# Causal strategies against the DP optimum (thesis ch. 3)", "",
              "fuel_corrected = fuel + F*(SOC_0) - F*(SOC_N) (DP solves to each strategy's SOC_N); "
@@ -218,18 +226,19 @@ def causal_tables(summary: pd.DataFrame) -> str:
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in ok.iterrows():
         s = r.get("s_tuned", float("nan"))
-        lines.append(f"| {r['cycle']} | {r['strategy']} | {'yes' if r['causal'] else 'no'} | {r['fuel_L']:.4f} | "
+        lines.append(f"| {r['cycle']} | {r['label']} | {'yes' if r['causal'] else 'no'} | {r['fuel_L']:.4f} | "
                      f"{r['soc_final']:.4f} | {r['fuel_corrected_L']:.4f} | {r['gap_to_optimum_pct']:.2f} | "
                      f"{r['gap_linear_pct']:.2f} | {r['n_engine_starts']} | "
                      f"{'' if not np.isfinite(s) else f'{s:.4f}'} | {r['real_time_factor']:.3g} |")
     bad = summary[~summary["feasible"]]
     for _, r in bad.iterrows():
-        lines.append(f"| {r['cycle']} | {r['strategy']} | | infeasible: {r['reason']} | | | | | | | |")
+        lines.append(f"| {r['cycle']} | {r['label']} | | infeasible: {r['reason']} | | | | | | | |")
     ae = ok[ok["strategy"].str.startswith("aecms:") & (ok["train_cycle"] != "s0")]
-    if not ae.empty:
-        piv = ae.pivot_table(index="train_cycle", columns="cycle", values="gap_to_optimum_pct", aggfunc="first")
-        lines += ["", "## A-ECMS: s_0 from the training cycle's constant-s optimum, gap to the optimum (%)", "",
-                  "| s_0 trained on \\ tested on | " + " | ".join(piv.columns) + " |",
+    ae = ae.assign(sweep=[_sweep_label(r) for _, r in ae.iterrows()])
+    for sweep, g in ae.groupby("sweep", sort=False):
+        piv = g.pivot_table(index="train_cycle", columns="cycle", values="gap_to_optimum_pct", aggfunc="first")
+        lines += ["", f"## A-ECMS{sweep}: s_0 from the training cycle's constant-s optimum, gap to the optimum (%)",
+                  "", "| s_0 trained on \\ tested on | " + " | ".join(piv.columns) + " |",
                   "|---|" + "---|" * len(piv.columns)]
         for tr, r in piv.iterrows():
             lines.append(f"| {tr} | " + " | ".join("" if not np.isfinite(v) else f"{v:.2f}" for v in r) + " |")
@@ -276,7 +285,8 @@ def run_causal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: 
         write_text_atomic(out / "tables" / "causal.md", text)
         write_text_atomic(out / "answer.md", text)
         if sc.output.plots:
-            cplots.causal_figures(summary, traces, out / "plots")
+            labels = [r["strategy"] + _sweep_label(r) for _, r in summary.iterrows()]
+            cplots.causal_figures(summary.assign(label=labels), traces, out / "plots")
     progress("done", 1.0)
     if failures:
         raise failures_error(failures, len(cases))
