@@ -125,3 +125,32 @@ def life_cycle_costs(fuel_L: float, cyclic_aging: float, brake_wear: float, n_cy
         battery_kEUR=n_bat * battery_EUR_per_kWh * battery_energy_kWh / 1000.0,
         brake_kEUR=n_brk * brake_set_EUR / 1000.0,
     )
+
+
+CURRENT_WEIGHT_SCALE = 1e-5  # eq. 6.4: beta * I_BAT^2 / 10^5, with the fuel term in L/s (docs/aging.md)
+
+
+def current_weight_unit_bound(rows, capacity_Ah: float, duration_s: float, current_max_A: float,
+                              current_min_A: float, full_cycles: float = 1500.0) -> float:
+    """Largest scale k of the fuel term of eq. 6.4 (fuel rate in units of which 1 L/s = k) that a
+    table of cost-optimal results can come from. ``rows``: (beta, fuel_L, constant-model cyclic
+    aging) per weight, all for one cycle and capacity, SOC_0 = SOC_f.
+
+    Derivation (no model of the bus needed). With Q = sum(I^2 dt) / 10^5, each row minimises
+    k F + beta Q over the same feasible set, so for beta_i < beta_j (optimality of row j against
+    the trajectory of row i) k (F_j - F_i) <= beta_j (Q_i - Q_j). The constant-throughput
+    aging gives the charge throughput Z = sum(|I| dt) = 2 * full_cycles * aging * 3600 * C_BAT.
+    SOC_0 = SOC_f splits Z evenly into charge and discharge, so Q <= (I_max + |I_min|) Z / (2e5);
+    Cauchy-Schwarz gives Q >= Z^2 / (T 10^5). Hence k <= beta_j (Q_i,max - Q_j,min) / (F_j - F_i)
+    for every pair with F_j > F_i; the minimum over the pairs is returned (inf if none)."""
+    pts = sorted((float(b), float(f), float(a)) for b, f, a in rows)
+    z = [2.0 * full_cycles * a * 3600.0 * capacity_Ah for _, _, a in pts]
+    q_max = [0.5 * (current_max_A + abs(current_min_A)) * zi / 1e5 for zi in z]
+    q_min = [zi * zi / (duration_s * 1e5) for zi in z]
+    k = math.inf
+    for i in range(len(pts)):
+        for j in range(i + 1, len(pts)):
+            df = pts[j][1] - pts[i][1]
+            if pts[j][0] > pts[i][0] and df > 0:
+                k = min(k, pts[j][0] * (q_max[i] - q_min[j]) / df)
+    return k
