@@ -10,7 +10,9 @@ P_loss(n, -M) = P_loss(n, M), i.e. eta_gen = 2 - 1/eta_mot (eq. 5.6). Above the 
 Envelope: constant torque up to the corner speed, constant power above, up to n_max. The S2
 envelope: M_max up to the overload corner speed n_cor,ov = n_cor (1 - (c_ov - 1) * du), with
 du the electrical (voltage-drop) share of the rated losses (10 %, section 6.3.1), then an
-affine reduction that meets the S1 curve at n_max; never below the S1 curve.
+affine reduction that meets the S1 curve at n_max; never below the S1 curve. At a DC voltage
+U every speed of both envelopes scales with U / U_nom at unchanged torque, so corner speeds and
+maximum power are proportional to U (Table 6.3).
 """
 
 from __future__ import annotations
@@ -122,15 +124,49 @@ class TractionMotor:
 
     def max_torque_at_Nm(self, speed_rpm, voltage_ratio=1.0) -> np.ndarray:
         """S2 envelope (motor and generator mode alike); 0 above n_max. With
-        ``voltage_ratio`` = U / U_nom the corner speeds and the power scale linearly (6.3.1)."""
+        ``voltage_ratio`` r = U / U_nom every characteristic speed of the envelope scales with
+        r at unchanged torque (the back-EMF is proportional to the speed), i.e. the envelope
+        at r is the nominal one at the speed n / r: the corner speeds and the maximum power
+        scale linearly with the voltage, for S1 and S2 alike (6.3.1, Table 6.3). Above n_max /
+        r (the nominal envelope's end) the S1 curve continues; n_max itself is mechanical."""
         n = np.abs(np.asarray(speed_rpm, dtype=float))
         r = np.asarray(voltage_ratio, dtype=float)
         s1 = self.s1_torque_Nm(n, r)
-        nc = self.overload_corner_speed_rpm * r
-        s1_end = self.continuous_torque_Nm * self.corner_speed_rpm * r / self.max_speed_rpm
-        affine = self.max_torque_Nm - (self.max_torque_Nm - s1_end) * (n - nc) / (self.max_speed_rpm - nc)
-        s2 = np.where(n <= nc, self.max_torque_Nm, affine)
+        nc = self.overload_corner_speed_rpm
+        s1_end = self.continuous_torque_Nm * self.corner_speed_rpm / self.max_speed_rpm
+        with np.errstate(divide="ignore", invalid="ignore"):
+            n_nom = n / r                   # the speed of the nominal envelope with the same torque
+        affine = self.max_torque_Nm - (self.max_torque_Nm - s1_end) * (n_nom - nc) / (self.max_speed_rpm - nc)
+        s2 = np.where(n_nom <= nc, self.max_torque_Nm, affine)
         return np.where(n <= self.max_speed_rpm * (1 + 1e-12), np.maximum(s1, s2), 0.0)
+
+    @property
+    def unlimited_voltage_ratio(self) -> float:
+        """A voltage ratio at which the S2 envelope is M_max up to n_max (both corner speeds
+        beyond n_max): the envelope of a voltage that never limits."""
+        return 2.0 * self.max_speed_rpm / min(self.overload_corner_speed_rpm, self.corner_speed_rpm)
+
+    def min_voltage_ratio(self, speed_rpm, torque_Nm, iterations: int = 60) -> np.ndarray:
+        """Smallest U / U_nom at which |torque| fits the S2 envelope at that speed (6.3.1,
+        Table 6.3): the envelope grows with the voltage (corner speeds and power ~ U), so the
+        motor can deliver the torque at every voltage above this one. 0 where the torque fits
+        at any voltage, inf above M_max or n_max. Bisection, ending on the side that fits."""
+        n = np.abs(np.asarray(speed_rpm, dtype=float))
+        m = np.abs(np.asarray(torque_Nm, dtype=float))
+        n, m = np.broadcast_arrays(n, m)
+        lo = np.zeros(n.shape)
+        hi = np.full(n.shape, self.unlimited_voltage_ratio)
+        def fits(r):
+            with np.errstate(divide="ignore", invalid="ignore"):   # corner speed at n_max: unused branch
+                return m <= self.max_torque_at_Nm(n, r) + 1e-9
+
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            ok = fits(mid)
+            hi = np.where(ok, mid, hi)
+            lo = np.where(ok, lo, mid)
+        out = np.where(fits(np.zeros(n.shape)), 0.0, hi)
+        return np.where(fits(np.full(n.shape, self.unlimited_voltage_ratio)), out, np.inf)
 
     def loss_W(self, speed_rpm, torque_Nm) -> np.ndarray:
         """Power loss of one motor at (speed, torque), either sign of torque (eq. 5.2)."""

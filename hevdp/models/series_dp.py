@@ -38,6 +38,10 @@ FUNCTIONS = ModelFunctions(
     module="hevdp.models.series_dp",
     names=(("__MODEL_FEATURES__", "soc_features"), ("__MODEL_COST__", "soc_cost")),
 )
+VOLTAGE_FUNCTIONS = ModelFunctions(   # soc_* with a terminal-voltage floor per stage (6.3.1)
+    module="hevdp.models.series_dp",
+    names=(("__MODEL_FEATURES__", "soc_features"), ("__MODEL_COST__", "soc_cost_vmin")),
+)
 THERMAL_FUNCTIONS = ModelFunctions(
     module="hevdp.models.series_dp",
     names=(("__MODEL_FEATURES__", "soc_features"), ("__MODEL_COST__", "thermal_cost"),
@@ -123,6 +127,15 @@ def soc_cost(k, F, i, u, w, p, t):
     c = (_fuel_rate(pg, p, t) + p[P_BETA] * u * u * 1e-5) * p[P_DT]
     ok = (u >= F[1, i]) & (u <= F[2, i]) & (pb <= w[1] + p[P_SURPLUS]) & (pg <= p[P_EGU_MAX])
     return c if ok else np.inf
+
+
+@njit(cache=True, inline="always")
+def soc_cost_vmin(k, F, i, u, w, p, t):
+    """``soc_cost`` with the floor w[2] on the terminal voltage U_oc - R I: the motors'
+    voltage-dependent envelope (6.3.1, Table 6.3) as a constraint on state and control, so
+    the DP sees what a low storage voltage costs (W[k] = (P_lo, P_hi, U_min,k))."""
+    c = soc_cost(k, F, i, u, w, p, t)
+    return c if F[0, i] - p[P_R] * u >= w[2] else np.inf
 
 
 @njit(cache=True, inline="always")

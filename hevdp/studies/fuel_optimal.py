@@ -105,9 +105,11 @@ def solve_case(
     method: str | None = None,
     engine_off_at_zero: bool = False,
     surplus_W: float = 0.0,
+    min_voltage_V: np.ndarray | None = None,
 ) -> CaseResult:
     """The one-state DP of a case with the scenario's solver settings. ``engine_off_at_zero``
-    and ``surplus_W``: the "engine off when not needed" variant of 6.6 (see series_dp)."""
+    and ``surplus_W``: the "engine off when not needed" variant of 6.6 (see series_dp);
+    ``min_voltage_V``: per-stage terminal-voltage floor (build_soc_problem)."""
     st, so = sc.study, sc.solver
     U = controls_for(sc, bus)
     xf = st.soc_final if soc_final == "scenario" else soc_final
@@ -116,7 +118,7 @@ def solve_case(
         bus, cc.demand, U, st.soc0 if soc0 is None else soc0, xf, so.soc_final_tolerance, cc.cycle.dt_s,
         soc_bounds=(st.soc_min, st.soc_max), beta=beta,
         terminal_weight=so.terminal_penalty if (so.terminal == "penalty" and xf is not None) else None,
-        engine_off_at_zero=engine_off_at_zero, surplus_W=surplus_W,
+        engine_off_at_zero=engine_off_at_zero, surplus_W=surplus_W, min_voltage_V=min_voltage_V,
     )
     res = run_solver(sc, prob, solve, solve_idp, on_iteration, method)
     fin = res.final

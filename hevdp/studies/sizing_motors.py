@@ -27,13 +27,16 @@ from ..cycles import load_cycle
 from ..errors import InfeasibleError
 from ..io.text import write_text_atomic
 from ..models.motor_thermal import MotorThermal, continuous_cooling_power_W
-from ..models.series import traction_demand
+from ..models.series import TractionDemand, traction_demand
 from ..models.vehicle import stage_kinematics
 from ..plots import motors as mplots
 from .common import CaseCycle, build_bus
 from .fuel_optimal import CaseResult, controls_for, solve_case
 from .multistate import build_gear_problem, select_demand, solve_two_state
 from .sweep import Case, failures_error, run_sweep, trajectory_paths
+
+
+VOLTAGE_CHECK_TOL_V = 1e-3   # terminal-voltage slack of the envelope check (the DP's OCV table)
 
 
 @lru_cache(maxsize=8)
@@ -45,35 +48,65 @@ def _cycle_kinematics(name: str, dt_s: float, repetitions: int):
 
 
 def solve_sized(sc: Scenario, base_dir: Path, m_max: float, m_cont: float) -> CaseResult | None:
-    """Fuel-optimal DP with motors of (M_max, M_cont); None when infeasible. With voltage
-    dependence the envelope follows the terminal voltage of the previous solution (fixed
-    point, starting at the nominal voltage); a solution counts only if the cycle's torques fit
-    the envelope at its own voltages."""
+    """Fuel-optimal DP with motors of (M_max, M_cont); None when infeasible.
+
+    With voltage dependence (one gear) the S2 envelope is a constraint of the DP itself: at
+    each traction stage the storage's terminal voltage U_oc(SOC) - R I must be at least the
+    voltage at which the motors can deliver the stage's torque (``min_voltage_ratio``), so
+    the DP sees what a low voltage costs. The recuperation limit of braking stages follows
+    the terminal voltage of the previous solution (nominal first) until the solution brakes
+    within the envelope at its own voltages, at most ``voltage_iterations`` passes. With two
+    gears the whole envelope follows the previous solution's voltage (fixed point); a
+    solution counts only if the cycle's torques fit the envelope at its own voltages."""
     z = sc.study.motors
     s2 = apply_overrides(sc, {"vehicle.motor.max_torque_Nm": float(m_max),
                               "vehicle.motor.continuous_torque_Nm": float(m_cont)}, origin="motor sizing")
     bus = build_bus(s2.vehicle, base_dir)
     c, kin = _cycle_kinematics(s2.cycle.names[0], s2.cycle.dt_s, s2.cycle.repetitions)
     ratios = [None] if z.gear2_factor == 1.0 else [bus.drive.gear_ratio, bus.drive.gear_ratio * z.gear2_factor]
+    u_nom = s2.vehicle.motor.nominal_voltage_V
+    in_dp = z.voltage_dependent and len(ratios) == 1
+    trac = traction_demand(bus, kin).wheel_power_W > 0 if in_dp else None
     ratio: float | np.ndarray = 1.0
+    res = None
     for _ in range(z.voltage_iterations if z.voltage_dependent else 1):
-        demands = [traction_demand(bus, kin, gear_ratio=g, voltage_ratio=ratio) for g in ratios]
+        vmin = None
+        if in_dp:   # traction: the envelope at any voltage here, the voltage floor in the DP
+            demands = [traction_demand(bus, kin, voltage_ratio=np.where(trac, bus.motor.unlimited_voltage_ratio, ratio))]
+            r_req = bus.motor.min_voltage_ratio(demands[0].motor_speed_rpm, demands[0].motor_torque_Nm)
+            vmin = np.where(trac & np.isfinite(r_req), r_req * u_nom, 0.0)
+        else:
+            demands = [traction_demand(bus, kin, gear_ratio=g, voltage_ratio=ratio) for g in ratios]
         if np.all([d.infeasible for d in demands], axis=0).any():
             return None
         try:
-            res = solve_case(s2, bus, CaseCycle(c.name, c, demands[0])) if len(demands) == 1 else \
-                _solve_gears(s2, bus, c, demands)
+            res = solve_case(s2, bus, CaseCycle(c.name, c, demands[0]), min_voltage_V=vmin) if len(demands) == 1 \
+                else _solve_gears(s2, bus, c, demands)
         except InfeasibleError:
             return None
         if not z.voltage_dependent:
             return res
-        ratio = res.signals.battery_voltage_V / s2.vehicle.motor.nominal_voltage_V
-        # the trajectory must fit the envelope at its own voltages in the gear it uses
-        check = [traction_demand(bus, kin, gear_ratio=g, voltage_ratio=ratio) for g in ratios]
+        ratio = res.signals.battery_voltage_V / u_nom
+        # the trajectory must fit the envelope at its own voltages in the gear it uses (in the
+        # DP variant it does by construction, up to 1 mV of the DP's OCV table)
+        tol = VOLTAGE_CHECK_TOL_V / u_nom if in_dp else 0.0
+        check = [traction_demand(bus, kin, gear_ratio=g, voltage_ratio=ratio + tol) for g in ratios]
         fits = check[0] if len(check) == 1 else select_demand(check, res.gear)
-        if not fits.infeasible.any():
+        if fits.infeasible.any():
+            if in_dp:
+                return None
+            continue
+        if not in_dp or _brakes_within(res, fits):
             return res
-    return None
+    # in the DP variant only the recuperation limit (optional braking energy) is not converged
+    return res if in_dp else None
+
+
+def _brakes_within(res: CaseResult, own: TractionDemand) -> bool:
+    """True if every braking stage recuperates no more than the envelope at the solution's
+    own terminal voltage allows (DC power at or above that stage's most negative one)."""
+    brk = own.wheel_power_W < 0
+    return bool(np.all(res.signals.traction_dc_power_W[brk] >= own.dc_power_lo_W[brk] - 1.0))
 
 
 def _solve_gears(sc: Scenario, bus, c, demands) -> CaseResult:

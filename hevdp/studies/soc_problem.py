@@ -73,11 +73,18 @@ def build_soc_problem(
     terminal_weight: float | None = None,
     engine_off_at_zero: bool = False,
     surplus_W: float = 0.0,
+    min_voltage_V: np.ndarray | None = None,
 ) -> ShiftProblem:
+    """``min_voltage_V``: per-stage floor of the storage's terminal voltage (the motors'
+    voltage-dependent envelope, ``TractionMotor.min_voltage_ratio``); None: no floor."""
     P, T = series_params(bus, dt_s, beta, engine_off_at_zero, surplus_W)
     b, e = bus.battery, bus.egu
     ocv = T[:OCV_TABLE_POINTS]
     W = stage_exo(bus, demand)
+    functions = sd.FUNCTIONS
+    if min_voltage_V is not None:
+        W = np.column_stack([W, np.broadcast_to(np.asarray(min_voltage_V, dtype=float), W.shape[:1])])
+        functions = sd.VOLTAGE_FUNCTIONS
     U = np.asarray(controls_A, dtype=float)
     S = soc_shifts(bus, U, W.shape[0], dt_s)
 
@@ -85,10 +92,13 @@ def build_soc_problem(
                                   surplus_W)
 
     def explain(k: int, soc_lo: float, soc_hi: float) -> str:
-        return explain_stage(bus, demand, k, dt_s, soc_lo, soc_hi)
+        why = explain_stage(bus, demand, k, dt_s, soc_lo, soc_hi)
+        if min_voltage_V is not None and k < W.shape[0] and W[k, 2] > 0:
+            why += f"; the motors need a terminal voltage >= {W[k, 2]:.1f} V here (voltage-dependent envelope)"
+        return why
 
     return ShiftProblem(
-        functions=sd.FUNCTIONS, controls=U, shift=S, exo=W, params=P, tables=T,
+        functions=functions, controls=U, shift=S, exo=W, params=P, tables=T,
         n_features=sd.N_FEATURES, x0=soc0, x_bounds=soc_bounds, x_final=soc_final,
         x_final_tol=soc_final_tol, terminal_weight=terminal_weight, control_range=JR, explain=explain,
     )
