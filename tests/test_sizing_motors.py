@@ -62,6 +62,13 @@ def test_second_gear_never_needs_a_larger_motor(short_scenario):
     m1, _ = _bisect(lambda m: solve_sized(sc1, base, m, m / 1.5) is not None, 50.0, 3000.0, 2.0)
     m2, _ = _bisect(lambda m: solve_sized(sc2, base, m, m / 1.5) is not None, 50.0, 3000.0, 2.0)
     assert m2 <= m1 + 2.0
+    # the DP can never beat the envelope alone (issue 20: where it exceeds it, power binds)
+    from hevdp.studies.common import build_bus
+    from hevdp.studies.sizing_motors import _cycle_kinematics, envelope_bound_Nm
+    bus = build_bus(sc1.vehicle, base)
+    kin = _cycle_kinematics(sc1.cycle.names[0], 1.0, 1)[1]
+    assert m1 >= envelope_bound_Nm(bus, kin, [None], 1.5) - 2.0
+    assert m2 >= envelope_bound_Nm(bus, kin, [21.2, 21.2 * 1.4], 1.5) - 2.0
     res = solve_sized(sc2, base, m2 + 2.0, (m2 + 2.0) / 1.5)
     assert res is not None and res.gear is not None and set(np.unique(res.gear)) <= {0, 1}
     assert res.cycle.demand.motor_speed_rpm.max() <= 10000.0 + 1e-6

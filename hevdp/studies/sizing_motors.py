@@ -109,6 +109,23 @@ def _brakes_within(res: CaseResult, own: TractionDemand) -> bool:
     return bool(np.all(res.signals.traction_dc_power_W[brk] >= own.dc_power_lo_W[brk] - 1.0))
 
 
+def envelope_bound_Nm(bus, kin, ratios, overload_factor: float) -> float:
+    """The smallest S2 torque M_max whose envelope (nominal voltage, M_cont = M_max /
+    overload_factor) covers every traction stage's torque in the better of the gears
+    (``ratios``; None: the drivetrain's one ratio), energy and power ignored: a lower bound of
+    the DP's size. The envelope is linear in M_max at a fixed overload factor, so each stage
+    needs M_max = torque / envelope(n) of a unit machine."""
+    import dataclasses
+    unit = dataclasses.replace(bus.motor, max_torque_Nm=1.0, continuous_torque_Nm=1.0 / overload_factor)
+    need = []
+    for g in ratios:
+        d = traction_demand(bus, kin, gear_ratio=g)
+        e = unit.max_torque_at_Nm(d.motor_speed_rpm)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need.append(np.where(d.wheel_power_W > 0, np.where(e > 0, d.motor_torque_Nm / e, np.inf), 0.0))
+    return float(np.max(np.min(need, axis=0)))
+
+
 def _solve_gears(sc: Scenario, bus, c, demands) -> CaseResult:
     """Fuel-optimal DP with the gear as the second control (two-state engine, one layer)."""
     from ..models.series import evaluate
@@ -221,6 +238,10 @@ def motors_case(case: Case, base_dir: Path):
         "motor_mean_loss_W": mean_loss, "cooling_power_W": cool, "thermal_ok": ok,
         "dp_runs": len(memo), "feasible": True,   # distinct sizes solved by the searches
         "gear2_share": float(np.mean(fin.gear)) if fin.gear is not None else 0.0,
+        "m_max_envelope_Nm": envelope_bound_Nm(
+            fin.bus, _cycle_kinematics(sc.cycle.names[0], sc.cycle.dt_s, sc.cycle.repetitions)[1],
+            [None] if z.gear2_factor == 1.0 else [fin.bus.drive.gear_ratio, fin.bus.drive.gear_ratio * z.gear2_factor],
+            z.overload_factor),
     }
     n = i.size
     traj = pd.DataFrame({"time_s": fin.cycle.cycle.time_s[:n], "winding_C": tw[:-1], "rest_C": tr[:-1],
@@ -249,12 +270,15 @@ def gear_table(summary: pd.DataFrame) -> str:
     """Sizes and fuel per second-gear factor, and per cycle the factor with the smallest S2
     torque (ties: the smaller factor), smallest S1 torque and least fuel."""
     lines = ["# Motor sizes over the second gear ratio (Figs. 6.14/6.15)", "",
-             "| cycle | gear2 factor | M_max (Nm) | M_cont (Nm) | fuel (l) | share in gear 2 |", "|---|---|---|---|---|---|"]
+             "M_max envelope: the S2 torque the envelope alone needs in the better gear per stage (power and",
+             "energy ignored); where M_max exceeds it, the DC power budget of a peak binds (docs/studies.md).", "",
+             "| cycle | gear2 factor | M_max (Nm) | M_max envelope (Nm) | M_cont (Nm) | fuel (l) | share in gear 2 |",
+             "|---|---|---|---|---|---|---|"]
     best = []
     for cyc, g in summary.sort_values(["cycle", "gear2_factor"]).groupby("cycle"):
         for _, r in g.iterrows():
-            lines.append(f"| {cyc} | {r['gear2_factor']:g} | {r['m_max_Nm']:.1f} | {r['m_cont_Nm']:.1f} | "
-                         f"{r['fuel_L']:.3f} | {r.get('gear2_share', 0.0):.2f} |")
+            lines.append(f"| {cyc} | {r['gear2_factor']:g} | {r['m_max_Nm']:.1f} | {r.get('m_max_envelope_Nm', float('nan')):.1f} | "
+                         f"{r['m_cont_Nm']:.1f} | {r['fuel_L']:.3f} | {r.get('gear2_share', 0.0):.2f} |")
         best.append(f"| {cyc} | {g.loc[g['m_max_Nm'].idxmin(), 'gear2_factor']:g} | "
                     f"{g.loc[g['m_cont_Nm'].idxmin(), 'gear2_factor']:g} | {g.loc[g['fuel_L'].idxmin(), 'gear2_factor']:g} |")
     lines += ["", "| cycle | factor of least M_max | of least M_cont | of least fuel |", "|---|---|---|---|", *best]
