@@ -167,8 +167,9 @@ def run_solver(sc: Scenario, prob, solve_fn, solve_idp_fn, on_iteration=None, me
 
 def case_problem(sc: Scenario, bus: SeriesBus, cc: CaseCycle, soc0: float | None = None,
                  soc_final: float | None | str = "scenario", engine_off_at_zero: bool = False,
-                 surplus_W: float = 0.0) -> ShiftProblem:
-    """The one-state DP problem of a case with the scenario's grids and SOC targets."""
+                 surplus_W: float = 0.0, min_voltage_V: np.ndarray | None = None) -> ShiftProblem:
+    """The one-state DP problem of a case with the scenario's grids and SOC targets
+    (``min_voltage_V``: per-stage terminal-voltage floor, see build_soc_problem)."""
     st, so = sc.study, sc.solver
     U = controls_for(sc, bus)
     xf = st.soc_final if soc_final == "scenario" else soc_final
@@ -178,6 +179,7 @@ def case_problem(sc: Scenario, bus: SeriesBus, cc: CaseCycle, soc0: float | None
         soc_bounds=(st.soc_min, st.soc_max), beta=beta,
         terminal_weight=so.terminal_penalty if (so.terminal == "penalty" and xf is not None) else None,
         engine_off_at_zero=engine_off_at_zero, surplus_W=surplus_W, limit_keys=limit_keys(sc),
+        min_voltage_V=min_voltage_V,
     )
 
 
@@ -191,10 +193,12 @@ def solve_case(
     method: str | None = None,
     engine_off_at_zero: bool = False,
     surplus_W: float = 0.0,
+    min_voltage_V: np.ndarray | None = None,
 ) -> CaseResult:
     """The one-state DP of a case with the scenario's solver settings. ``engine_off_at_zero``
-    and ``surplus_W``: the "engine off when not needed" variant of 6.6 (see series_dp)."""
-    prob = case_problem(sc, bus, cc, soc0, soc_final, engine_off_at_zero, surplus_W)
+    and ``surplus_W``: the "engine off when not needed" variant of 6.6 (see series_dp);
+    ``min_voltage_V``: per-stage terminal-voltage floor (build_soc_problem)."""
+    prob = case_problem(sc, bus, cc, soc0, soc_final, engine_off_at_zero, surplus_W, min_voltage_V)
     res = run_solver(sc, prob, solve, solve_idp, on_iteration, method)
     fin = res.final
     zero = np.zeros(fin.control.size) if engine_off_at_zero else None
