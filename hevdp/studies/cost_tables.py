@@ -12,20 +12,15 @@ from ..config.schema import CostStudyConfig
 from ..io.text import write_text_atomic
 from ..models import aging
 from ..plots import costs as cplots
+from ..report import values as thesis
 
-# Thesis, Braunschweig (printed values)
-T69 = {0.0: (6.39, 3.16e-5, 2.57e-4), 0.1: (6.96, 1.19e-5, 1.18e-4), 0.2: (7.48, 5.71e-6, 6.87e-5),
-       0.5: (7.73, 4.21e-6, 4.83e-5), 1.0: (7.81, 4.27e-6, 4.79e-5)}
-T610 = {("braunschweig", 2000): (41379, 2.4e-5), ("braunschweig", 5000): (103448, 9.7e-6),
-        ("manhattan", 2000): (66116, 1.5e-5), ("manhattan", 5000): (165290, 6.1e-6),
-        ("orange_county", 2000): (37716, 2.7e-5), ("orange_county", 5000): (94290, 1.1e-5)}
-T611 = {(40, 2000): (2.31e-5, 1.95, 2), (40, 5000): (2.59e-5, 3.68, 4), (60, 2000): (1.84e-5, 1.77, 2),
-        (60, 5000): (1.84e-5, 2.90, 3), (80, 2000): (2.08e-5, 1.86, 2), (80, 5000): (1.47e-5, 2.51, 3),
-        (100, 2000): (1.58e-5, 1.65, 2), (100, 5000): (1.58e-5, 2.64, 3)}
-T613 = {(40, 2000): (266.2, 14.4, 5, 285.6), (40, 5000): (663.1, 28.8, 10, 701.9),
-        (80, 2000): (236.4, 28.8, 5, 270.2), (80, 5000): (594.7, 43.2, 5, 642.9)}
-T614 = {(40, 2000): (529.3, 8.6, 5, 542.9), (40, 5000): (1323.3, 14.4, 10, 1347.7),
-        (80, 2000): (472.7, 11.5, 5, 489.2), (80, 5000): (1181.8, 23.0, 5, 1209.8)}
+# The thesis's printed values (Braunschweig; the other cycles are withheld): hevdp/report/thesis_values.yaml
+T69 = {r["beta"]: (r["fuel_L"], r["aging_nonlinear"], r["aging_constant"]) for r in thesis.rows("6.9", cycle="braunschweig")}
+T610 = {(r["cycle"], r["hours_per_year"]): (r["n_cycles"], r["calendric_aging"]) for r in thesis.rows("6.10")}
+T611 = {(r["capacity_Ah"], r["hours_per_year"]): (r["aging_cyclic"], r["battery_wear_total"], r["n_batteries"])
+        for r in thesis.rows("6.11", cycle="braunschweig")}
+T613, T614 = ({(r["capacity_Ah"], r["hours_per_year"]): (r["fuel_kEUR"], r["battery_kEUR"], r["brake_kEUR"], r["total_kEUR"])
+               for r in thesis.rows(n, cycle="braunschweig")} for n in ("6.13", "6.14"))
 
 
 def _fmt(v, spec=".3g"):

@@ -7,6 +7,7 @@ from pathlib import Path
 from ..config.loader import LoadedScenario, apply_overrides
 from ..io.text import write_text_atomic
 from ..models.series import evaluate
+from ..report import values as thesis
 from .common import build_bus, case_cycle, resolve_cycles
 from .fuel_optimal import solve_case
 
@@ -16,9 +17,9 @@ CONFIGS = [
     ("DP", 6.25e-5, 1, 0.5, "dp"),
     ("DP fine", 3.125e-5, 1, 0.125, "dp"),
 ]
-THESIS = {  # Table 6.2, Braunschweig (the other cycles are withheld in the thesis)
-    "braunschweig": {"1 (5)": (6.403, 304), "5 (5)": (6.399, 1520), "DP": (6.398, 4394), "DP fine": (6.394, 32733)},
-}
+THESIS: dict[str, dict[str, tuple]] = {}  # Table 6.2 (the other cycles are withheld in the thesis)
+for _r in thesis.rows("6.2"):
+    THESIS.setdefault(_r["cycle"], {})[_r["config"]] = (_r["fuel_L"], _r["time_s"])
 
 
 def run(ls: LoadedScenario, out_dir: Path, only, progress) -> Path:

@@ -14,14 +14,14 @@ from ..io.text import write_text_atomic
 from ..models import battery_thermal as bt
 from ..models.series import balance_residual, evaluate
 from ..plots import thermal as tplots
+from ..report import values as thesis
 from .common import case_setup
 from .fuel_optimal import controls_for
 from .multistate import build_thermal_problem, solve_two_state
 from .sweep import Case, failures_error, run_sweep, trajectory_paths
 
 # Table 6.15 of the thesis (fuel in litres; the other cycles' values are withheld)
-THESIS_TABLE_6_15 = {("braunschweig", "constant", 2.0): 6.390, ("braunschweig", "constant", 3.0): 6.390,
-                     ("braunschweig", "temperature", 2.0): 6.377, ("braunschweig", "temperature", 3.0): 6.377}
+THESIS_TABLE_6_15 = {(r["cycle"], r["resistance_model"], r["cop"]): r["fuel_L"] for r in thesis.rows("6.15")}
 
 
 def thermal_case(case: Case, base_dir: Path):
