@@ -4,60 +4,77 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib.patheffects as pe_
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.patches import Rectangle
 
 from ..models.series import SeriesBus
+from . import style
 from .common import save
 
 
 def motor_map(bus: SeriesBus, path: Path) -> Path:
+    """Efficiency map of one traction motor up to its S2 envelope, labelled contour lines."""
     m = bus.motor
-    n = np.linspace(1, m.max_speed_rpm, 200)
-    t = np.linspace(1, m.max_torque_Nm, 200)
+    n = np.linspace(1, m.max_speed_rpm, 300)
+    t = np.linspace(1, m.max_torque_Nm, 300)
     N, T = np.meshgrid(n, t)
     eta = m.efficiency(N, T)
     eta = np.where(T <= m.max_torque_at_Nm(N), eta, np.nan)
-    fig, ax = plt.subplots(figsize=(8, 5))
-    cs = ax.contourf(N, T, eta * 100, levels=[50, 60, 70, 75, 80, 84, 86, 88, 90, 92, 93, 94, 95, 96], cmap="viridis")
-    fig.colorbar(cs, label="efficiency (%)")
-    ax.plot(n, m.s1_torque_Nm(n), "w-", lw=2.5, label="S1 (continuous)")
-    ax.set_facecolor("0.85")
-    ax.plot(n, m.max_torque_at_Nm(n), "k--", lw=1.5, label="S2 (overload)")
-    ax.plot([m.corner_speed_rpm], [m.continuous_torque_Nm], "ro", label=f"{100 * m.efficiency(m.corner_speed_rpm, m.continuous_torque_Nm):.1f} % at the S1 corner")
-    ax.set_xlabel("speed (rpm)")
-    ax.set_ylabel("torque per motor (Nm)")
-    ax.set_title("Traction motor efficiency (motor mode; generator losses symmetric)")
-    ax.legend(loc="upper right")
+    levels = [70, 80, 85, 88, 90, 92, 93, 94]
+    fig, ax = plt.subplots(figsize=style.size("page", height=3.4))
+    ax.set_facecolor("0.88")   # above the S2 envelope: not reachable (legend)
+    cs = ax.contourf(N, T, eta * 100, levels=[0, *levels, 100], cmap="viridis", extend="neither")
+    cl = ax.contour(N, T, eta * 100, levels=levels, colors="k", linewidths=0.5)
+    ax.clabel(cl, fmt="%g %%", fontsize=6, inline_spacing=2)
+    cb = fig.colorbar(cs, ax=ax, pad=0.02, ticks=[0, *levels, 100])
+    cb.set_label("efficiency η_EM (%)")
+    ax.plot(n, m.s1_torque_Nm(n), color="w", lw=1.8, label="S1 (continuous) torque",
+            path_effects=[pe_.Stroke(linewidth=2.8, foreground="k"), pe_.Normal()])
+    ax.plot(n, m.max_torque_at_Nm(n), "k--", lw=1.2, label="S2 (overload) torque M_max")
+    ax.plot([m.corner_speed_rpm], [m.continuous_torque_Nm], "o", color="#D55E00",
+            label=f"S1 corner: η = {100 * m.efficiency(m.corner_speed_rpm, m.continuous_torque_Nm):.1f} %")
+    ax.add_patch(Rectangle((0, 0), 0, 0, facecolor="0.88", edgecolor="0.6", label="above M_max: not reachable"))
+    ax.set_xlabel("motor speed n (rpm)")
+    ax.set_ylabel("torque per motor M (Nm)")
+    ax.set_title("Traction motor efficiency, motor mode (generator mode: the same losses)", loc="left")
+    ax.set_xlim(0, m.max_speed_rpm)
+    ax.set_ylim(0, m.max_torque_Nm * 1.04)
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=2, borderaxespad=0.0)
     return save(fig, path)
 
 
 def ocv(bus: SeriesBus, path: Path) -> Path:
+    """Open-circuit and terminal voltages at the admissible maximum currents: both stop at their
+    limit (U_min when discharging, U_oc,max when charging), where the current limit bends."""
     b = bus.battery
-    s = np.linspace(0, 1, 201)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(s, b.ocv_V(s), label="open-circuit voltage")
-    for i, lab in [(b.max_discharge_C * b.capacity_Ah, "terminal voltage at max. discharge"), (-b.max_charge_current_A(s), "terminal voltage at max. charge")]:
-        ax.plot(s, b.terminal_voltage_V(s, i), "--", label=lab)
-    ax.axhline(b.voltage_min_V, color="k", lw=0.8)
-    ax.axhline(b.voltage_max_V, color="k", lw=0.8)
-    ax.set_xlabel("state of charge (-)")
-    ax.set_ylabel("pack voltage (V)")
-    ax.set_title(f"Battery pack, {b.cells_in_series} cells, {b.capacity_Ah:g} Ah")
-    ax.legend()
-    ax.grid(alpha=0.3)
+    s = np.linspace(0, 1, 401)
+    u_dis = b.terminal_voltage_V(s, b.max_discharge_current_A(s))
+    u_ch = b.terminal_voltage_V(s, -b.max_charge_current_A(s))
+    fig, ax = plt.subplots(figsize=style.size("column", height=2.6))
+    ax.plot(s, b.ocv_V(s), color="k", label="open-circuit voltage U_oc")
+    ax.plot(s, u_dis, color="#0072B2", ls="--", label="terminal, max. discharge")
+    ax.plot(s, u_ch, color="#D55E00", ls="--", label="terminal, max. charge")
+    for v, txt in ((b.voltage_min_V, "U_min"), (b.ocv_max_V, "U_oc,max")):
+        ax.axhline(v, color="0.5", lw=0.6, ls=":")
+        ax.annotate(f"{txt} = {v:.0f} V", (0.45, v), xycoords=("axes fraction", "data"), ha="center",
+                    va="bottom" if txt == "U_min" else "top", fontsize=6, color="0.35")
+    ax.set_xlabel("state of charge SOC (-)")
+    ax.set_ylabel("pack voltage U (V)")
+    ax.set_title(f"Battery pack: {b.cells_in_series} cells, {b.capacity_Ah:g} Ah", loc="left")
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.22), ncol=1, borderaxespad=0.0)
     return save(fig, path)
 
 
 def pe(bus: SeriesBus, path: Path) -> Path:
     p = np.linspace(0.001, 1, 400) * bus.pe.max_power_W
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(p / 1e3, 100 * bus.pe.output_W(p) / p)
-    ax.set_xlabel("input power (kW)")
-    ax.set_ylabel("efficiency (%)")
+    fig, ax = plt.subplots(figsize=style.size("column"))
+    ax.plot(p / 1e3, 100 * bus.pe.output_W(p) / p, color="k")
+    ax.set_xlabel("input power P_PE (kW)")
+    ax.set_ylabel("efficiency η_PE (%)")
     ax.set_ylim(80, 100)
-    ax.set_title("Power electronics (both directions)")
-    ax.grid(alpha=0.3)
+    ax.set_title("Power electronics (both directions)", loc="left")
     return save(fig, path)
 
 
@@ -66,12 +83,11 @@ def egu(bus: SeriesBus, path: Path) -> Path:
     p = np.linspace(0, e.max_power_W, 400)
     fuel = e.fuel_rate_L_per_s(p)
     eta = p / (fuel * e.fuel_lhv_J_per_kg * e.fuel_density_kg_per_L)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot(p / 1e3, 100 * eta)
-    ax.set_xlabel("electrical EGU power (kW)")
-    ax.set_ylabel("best efficiency (%)")
-    ax.set_title(f"Engine-generator unit, {e.max_power_W / 1e3:g} kW (scale {e.efficiency_scale:g})")
-    ax.grid(alpha=0.3)
+    fig, ax = plt.subplots(figsize=style.size("column"))
+    ax.plot(p / 1e3, 100 * eta, color="k")
+    ax.set_xlabel("electrical EGU power P_EGU (kW)")
+    ax.set_ylabel("best efficiency η_EGU (%)")
+    ax.set_title(f"EGU {e.max_power_W / 1e3:g} kW (efficiency scale {e.efficiency_scale:g})", loc="left")
     return save(fig, path)
 
 

@@ -2,53 +2,135 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
+from . import style
 from .common import save
 
 
-def soc_over_time(traj: dict, path: Path) -> Path:
-    """SOC over time per cycle; ``traj``: cycle -> (time_s, soc)."""
-    return _soc_lines([(t, x, name) for name, (t, x) in traj.items()], "Fuel-optimal SOC trajectories", path)
+@dataclass
+class Trace:
+    """One case's signals for the SOC figure."""
+    label: str
+    color: str
+    time_s: np.ndarray
+    soc: np.ndarray
+    speed_kmh: np.ndarray | None = None
 
 
-def _soc_lines(lines: list[tuple[np.ndarray, np.ndarray, str]], title: str, path: Path, lw: float = 1.0) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for t, x, label in lines:
-        ax.plot(t, x, lw=lw, label=label)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("state of charge (-)")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend()
+def soc_over_time(traces: list[Trace], path: Path, title: str = "Fuel-optimal SOC trajectories") -> Path:
+    """SOC over time per case, the speed trace beneath (shared time axis)."""
+    fig, (ax, axv) = plt.subplots(2, 1, figsize=style.size("page", height=3.6), sharex=True,
+                                  gridspec_kw={"height_ratios": [2.2, 1]})
+    for tr in traces:
+        ax.plot(tr.time_s, tr.soc, color=tr.color, label=tr.label)
+        if tr.speed_kmh is not None:
+            axv.plot(tr.time_s, tr.speed_kmh, color=tr.color, lw=0.7)
+    ax.set_ylabel("state of charge SOC (-)")
+    ax.set_title(title, loc="left")
+    axv.set_xlabel("time t (s)")
+    axv.set_ylabel("speed v (km/h)")
+    axv.set_ylim(bottom=0)
+    style.legend_right(ax)
     return save(fig, path)
 
 
-def idp_iterations(t: np.ndarray, iterations: list[np.ndarray], cycle: str, path: Path) -> Path:
-    """SOC trajectories of the IDP passes (Fig. 6.3)."""
-    return _soc_lines([(t, x, f"iteration {q + 1}") for q, x in enumerate(iterations)], f"IDP iterations, {cycle}", path)
-
-
-def egu_efficiency_histogram(eff: dict, path: Path) -> Path:
-    """Share of time steps per EGU efficiency class (Fig. 6.4); idling counts as 0 %."""
-    bins = np.arange(0, 0.46, 0.025)
-    fig, ax = plt.subplots(figsize=(8, 4))
-    width = 0.025 / (len(eff) + 1)
-    for q, (name, e) in enumerate(eff.items()):
-        h, _ = np.histogram(np.clip(e, 0, bins[-1] - 1e-9), bins=bins)
-        ax.bar(bins[:-1] * 100 + (q + 0.5) * width * 100, 100 * h / max(e.size, 1), width=width * 100, label=name, align="edge")
-    ax.set_xlabel("EGU efficiency (%)")
-    ax.set_ylabel("share of time steps (%)")
-    ax.set_title("EGU operating points")
-    ax.legend()
-    ax.grid(alpha=0.3)
+def idp_iterations(t: np.ndarray, iterations: list[np.ndarray], cycle: str, path: Path,
+                   tubes: list[tuple[np.ndarray, np.ndarray]] | None = None, fuels: list[float] | None = None) -> Path:
+    """Fig. 6.3: the SOC of every IDP pass inside its state window (the tube the pass searched),
+    and the fuel of every pass."""
+    n = len(iterations)
+    cmap = plt.get_cmap("viridis")
+    colors = [cmap(0.85 * q / max(n - 1, 1)) for q in range(n)]
+    fig, (ax, axf) = plt.subplots(1, 2, figsize=style.size("page", height=2.9), gridspec_kw={"width_ratios": [3.2, 1]})
+    full = None
+    if tubes is not None:
+        full = max(float(np.max(hi - lo)) for lo, hi in tubes)
+    for q, x in enumerate(iterations):
+        label = f"pass {q + 1}"
+        if tubes is not None:
+            lo, hi = tubes[q]
+            w = float(np.max(hi - lo))
+            label += f" (window {w:.3g})"
+            if w < full - 1e-12:   # a pass on the whole SOC range has no tube to draw
+                ax.plot(t, lo, color=colors[q], lw=0.5, ls="--")
+                ax.plot(t, hi, color=colors[q], lw=0.5, ls="--")
+                if q == n - 1:
+                    ax.fill_between(t, lo, hi, color=colors[q], alpha=0.12, lw=0)
+        ax.plot(t, x, color=colors[q], lw=0.9, label=label)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("state of charge SOC (-)")
+    ax.set_title(f"IDP passes, {style.cycle_name(cycle)}: SOC per pass, dashed: the pass's SOC window", loc="left")
+    if tubes is not None:   # the data and the last window (the first passes' windows span far more)
+        lo = min([float(np.min(x)) for x in iterations] + [float(np.min(tubes[-1][0]))])
+        hi = max([float(np.max(x)) for x in iterations] + [float(np.max(tubes[-1][1]))])
+        pad = 0.05 * (hi - lo) + 1e-3
+        ax.set_ylim(lo - pad, hi + pad)
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.2), ncol=min(n, 3), borderaxespad=0.0)
+    if fuels:
+        k = np.arange(1, len(fuels) + 1)
+        axf.plot(k, fuels, "o-", color="k")
+        for kk, f in zip(k, fuels):
+            axf.annotate(f"{f:.3f}", (kk, f), textcoords="offset points", xytext=(0, 5), ha="center", fontsize=6)
+        axf.set_xticks(k)
+        axf.set_xlabel("IDP pass (-)")
+        axf.set_ylabel("fuel f_c (l)")
+        axf.set_title("fuel per pass", loc="left")
+        span = max(fuels) - min(fuels)
+        axf.set_ylim(min(fuels) - 0.3 * span - 1e-3, max(fuels) + 0.5 * span + 1e-3)
+    else:
+        axf.set_axis_off()
     return save(fig, path)
 
 
-def periodic(traj: dict, cycle: str, path: Path) -> Path:
-    """SOC over 15 repetitions for several initial SOCs (Fig. 6.2)."""
-    return _soc_lines([(t, x, f"SOC0 = {soc0:g}") for soc0, (t, x) in traj.items()],
-                      f"Periodic continuation, {cycle}", path, lw=0.8)
+IDLE_BELOW_KW = 1.0   # EGU powers below this count as idling (grid residue around P_EGU = 0)
+
+
+def egu_efficiency_histogram(data: dict[str, tuple[np.ndarray, np.ndarray]], colors: dict[str, str], path: Path,
+                             width: float = 0.025) -> Path:
+    """Fig. 6.4: (a) share of time steps idling (its own bar) and per EGU efficiency class;
+    (b) the EGU's electrical energy per efficiency class. ``data``: label -> (efficiency,
+    EGU power in kW) per time step."""
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=style.size("page", height=2.8), gridspec_kw={"width_ratios": [1.25, 1]})
+    effs = [e[p >= IDLE_BELOW_KW] for e, p in data.values()]
+    top = max([float(e.max()) for e in effs if e.size] + [0.3])
+    lo = min([float(e.min()) for e in effs if e.size] + [top])
+    bins = np.arange(np.floor(lo / width) * width, top + width, width)
+    m = len(data)
+    bw = width * 100 / (m + 1)
+    for q, (label, (eta, p)) in enumerate(data.items()):
+        c = colors[label]
+        run = p >= IDLE_BELOW_KW
+        idle_share = 100 * np.mean(~run)
+        a1.bar(bins[0] * 100 - 4 + (q - (m - 1) / 2) * 1.6 / m * 1.5, idle_share, width=1.5 / m * 1.5, color=c)
+        h, _ = np.histogram(np.clip(eta[run], bins[0], bins[-1] - 1e-9), bins=bins)
+        a1.bar(bins[:-1] * 100 + (q + 0.5) * bw, 100 * h / max(eta.size, 1), width=bw, color=c, align="edge", label=label)
+        e, _ = np.histogram(np.clip(eta[run], bins[0], bins[-1] - 1e-9), bins=bins, weights=p[run])
+        a2.bar(bins[:-1] * 100 + (q + 0.5) * bw, 100 * e / max(float(np.sum(p[run])), 1e-12), width=bw, color=c,
+               align="edge", label=label)
+    x0 = bins[0] * 100
+    ticks = np.arange(np.ceil(x0 / 5) * 5, top * 100 + width * 100, 5)
+    a1.set_xticks([x0 - 4, *ticks], ["idle", *[f"{v:g}" for v in ticks]])
+    a1.axvline(x0 - 1.5, color="0.6", lw=0.6)
+    a1.set_xlabel("EGU efficiency η_EGU (%)")
+    a1.set_ylabel("share of time steps (%)")
+    a1.set_title("(a) operating points over time", loc="left")
+    a2.set_xlabel("EGU efficiency η_EGU (%)")
+    a2.set_ylabel("share of EGU energy (%)")
+    a2.set_title("(b) energy-weighted", loc="left")
+    style.legend_right(a2)
+    return save(fig, path)
+
+
+def periodic(traj: dict, cycle: str, path: Path, speed: tuple[np.ndarray, np.ndarray] | None = None) -> Path:
+    """SOC over the repetitions for several initial SOCs (Fig. 6.2), the speed trace beneath."""
+    cmap = plt.get_cmap("viridis")
+    keys = sorted(traj)
+    traces = [Trace(f"SOC_0 = {soc0:g}", cmap(0.85 * q / max(len(keys) - 1, 1)), *traj[soc0]) for q, soc0 in enumerate(keys)]
+    if speed is not None:
+        traces.append(Trace("_speed", "0.4", speed[0], np.full(speed[0].size, np.nan), speed[1]))
+    return soc_over_time(traces, path, title=f"Periodic continuation, {style.cycle_name(cycle)}")

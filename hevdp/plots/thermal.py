@@ -8,12 +8,16 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import pandas as pd
 
+from . import style
 from .common import save
 
 
 def figure_6_27(summary: pd.DataFrame, trajectories: dict[str, Path], pdir: Path) -> Path:
     cycles = sorted(summary["cycle"].unique())
-    fig, axes = plt.subplots(len(cycles), 2, figsize=(11, 3.2 * len(cycles)), squeeze=False)
+    fig, axes = plt.subplots(len(cycles), 2, figsize=style.size("page", height=1.9 * len(cycles) + 0.6), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    cops = sorted(summary["cop"].unique())
+    rcolor = {"constant": "#0072B2", "temperature": "#D55E00"}
     for row, cyc in enumerate(cycles):
         g = summary[summary["cycle"] == cyc]
         axl, axr = axes[row]
@@ -23,16 +27,19 @@ def figure_6_27(summary: pd.DataFrame, trajectories: dict[str, Path], pdir: Path
                 continue
             t = pd.read_parquet(p)
             if r["resistance_model"] == "temperature":
-                axl.scatter(t["demand_power_kW"], t["cooling_power_kW"], s=6, alpha=0.5, label=f"COP {r['cop']:g}")
+                k = cops.index(r["cop"])
+                axl.scatter(t["demand_power_kW"], t["cooling_power_kW"], s=4, alpha=0.5,
+                            color=cmap(0.8 * k / max(len(cops) - 1, 1)), label=f"COP {r['cop']:g}")
             if float(r["cop"]) == float(g["cop"].min()):
-                axr.plot(t["time_s"], t["temperature_C"], lw=1, label=f"R {r['resistance_model']}")
-        axl.set_xlabel("electrical power demand (kW)"); axl.set_ylabel("cooling power (kW)")
-        axl.set_title(f"{cyc}: cooling over demand (R(theta))"); axl.grid(alpha=0.3)
-        axr.set_xlabel("time (s)"); axr.set_ylabel("battery temperature (degC)")
-        axr.set_title(f"{cyc}: temperature (COP {g['cop'].min():g})"); axr.grid(alpha=0.3)
+                axr.plot(t["time_s"], t["temperature_C"], lw=0.9, color=rcolor.get(r["resistance_model"], "k"),
+                         label="R_BAT constant" if r["resistance_model"] == "constant" else "R_BAT(ϑ_BAT)")
+        axl.set_ylabel("cooling power P_COOL (kW)")
+        axl.set_title(f"{style.cycle_name(cyc)}: cooling over the demand, R_BAT(ϑ_BAT)", loc="left")
+        axr.set_ylabel("battery temperature ϑ_BAT (°C)")
+        axr.set_title(f"{style.cycle_name(cyc)}: temperature, COP {g['cop'].min():g}", loc="left")
         for a in (axl, axr):
             if a.get_legend_handles_labels()[0]:
-                a.legend(fontsize=8)
-    fig.suptitle("Fig. 6.27: battery thermal management")
-    fig.tight_layout()
+                style.legend_right(a, markerscale=2)
+    axes[-1][0].set_xlabel("electrical power demand P_DEM (kW)")
+    axes[-1][1].set_xlabel("time t (s)")
     return save(fig, pdir / "fig_6_27.png")

@@ -3,17 +3,19 @@ efficiency histogram; and the periodic continuation of Fig. 6.2."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Callable
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
 from ..config.loader import LoadedScenario
 from ..errors import InfeasibleError
 from ..io.parquet import write_parquet
+from ..models.series import evaluate
 from ..plots import reference as rplots
+from ..plots import style
 from .common import build_bus, case_cycle, case_setup, resolve_cycles
 from .fuel_optimal import solve_case
 from .sweep import Case, failures_error, run_sweep
@@ -27,9 +29,17 @@ def reference_case(case: Case, base_dir: Path):
     bus, cc = case_setup(sc, base_dir)
     res = solve_case(sc, bus, cc)
     traj = res.trajectory()
+    per_pass = {}
     for k, s in enumerate(res.result.iterations):
         traj[f"soc_iteration_{k + 1}"] = s.x[:-1]
-    return res.summary() | {"feasible": True}, traj
+        # the pass's state window (the IDP tube of Fig. 6.3) and its fuel (Table 6.2, pass 1 of 5)
+        g = s.grids
+        traj[f"soc_tube_lo_iteration_{k + 1}"] = g.g0[:-1]
+        traj[f"soc_tube_hi_iteration_{k + 1}"] = g.g0[:-1] + g.d * (g.n - 1)
+        sig = evaluate(bus, cc.demand, s.x, s.control)
+        per_pass[f"fuel_L_iteration_{k + 1}"] = float(np.sum(sig.fuel_rate_L_per_s) * cc.cycle.dt_s)
+        per_pass[f"runtime_s_iteration_{k + 1}"] = s.runtime_s
+    return res.summary() | per_pass | {"feasible": True}, traj
 
 
 def run_reference(ls: LoadedScenario, out: Path, only: list[str] | None, progress: Progress, warn=print,
@@ -37,26 +47,39 @@ def run_reference(ls: LoadedScenario, out: Path, only: list[str] | None, progres
     sc = ls.scenario
     cases, summary, failures = run_sweep(ls, reference_case, out, only, jobs, progress, warn)
     if sc.output.plots and not summary.empty:
-        soc_traj, eff = {}, {}
-        for c in cases:
-            p = out / "cases" / f"case={c.case_id}" / "part.parquet"
-            if not p.exists():
-                continue
-            t = pd.read_parquet(p)
-            label = c.label.replace("cycle.name=", "")
-            soc_traj[label] = (t["time_s"].to_numpy(), t["soc"].to_numpy())
-            # EGU powers below 1 kW are the residue of the current grid around P_EGU = 0
-            # (0.5 A x 400 V = 200 W): counted as idling, like P_EGU = 0 itself (Fig. 6.4)
-            eff[label] = np.where(t["egu_power_kW"].to_numpy() < 1.0, 0.0, t["egu_efficiency"].to_numpy())
-            its = [t[col].to_numpy() for col in t.columns if col.startswith("soc_iteration_")]
-            if len(its) > 1:
-                slug = re.sub(r"[^A-Za-z0-9_.=-]+", "_", label)[:80]
-                rplots.idp_iterations(t["time_s"].to_numpy(), its, label, out / "plots" / f"idp_iterations_{slug}.png")
-        rplots.soc_over_time(soc_traj, out / "plots" / "soc.png")
-        rplots.egu_efficiency_histogram(eff, out / "plots" / "egu_efficiency_histogram.png")
+        reference_figures(cases, summary, out)
     if failures:
         raise failures_error(failures, len(cases))
     return summary
+
+
+def reference_figures(cases: list[Case], summary: pd.DataFrame, out: Path) -> None:
+    """soc.png (speed beneath), idp_iterations_<cycle>.png (Fig. 6.3), egu_efficiency_histogram.png (Fig. 6.4)."""
+    rows = summary.set_index("case_id")
+    traces, eff, colors = [], {}, {}
+    per_cycle = summary["cycle"].value_counts()
+    for q, c in enumerate(cases):
+        p = out / "cases" / f"case={c.case_id}" / "part.parquet"
+        if not p.exists() or c.case_id not in rows.index:
+            continue
+        t = pd.read_parquet(p)
+        r = rows.loc[c.case_id]
+        label = style.case_label(c.assignments)
+        color = style.cycle_color(r["cycle"], q) if per_cycle[r["cycle"]] == 1 else plt.get_cmap("tab10")(q % 10)
+        traces.append(rplots.Trace(label, color, t["time_s"].to_numpy(), t["soc"].to_numpy(), t["speed_kmh"].to_numpy()))
+        eff[label], colors[label] = (t["egu_efficiency"].to_numpy(), t["egu_power_kW"].to_numpy()), color
+        its = sorted((int(col.rsplit("_", 1)[1]), col) for col in t.columns if col.startswith("soc_iteration_"))
+        if len(its) > 1:
+            k = [i for i, _ in its]
+            tubes = [(t[f"soc_tube_lo_iteration_{i}"].to_numpy(), t[f"soc_tube_hi_iteration_{i}"].to_numpy()) for i in k] \
+                if f"soc_tube_lo_iteration_{k[0]}" in t.columns else None
+            fuels = [float(r[f"fuel_L_iteration_{i}"]) for i in k] if f"fuel_L_iteration_{k[0]}" in r.index else None
+            name = style.slug(r["cycle"]) + ("" if per_cycle[r["cycle"]] == 1 else f"_{c.case_id}")
+            rplots.idp_iterations(t["time_s"].to_numpy(), [t[col].to_numpy() for _, col in its], r["cycle"],
+                                  out / "plots" / f"idp_iterations_{name}.png", tubes, fuels)
+    rplots.soc_over_time(traces, out / "plots" / "soc.png",
+                         title="Fuel-optimal SOC trajectories (SOC_0 = SOC_f), speed traces beneath")
+    rplots.egu_efficiency_histogram(eff, colors, out / "plots" / "egu_efficiency_histogram.png")
 
 
 def run_periodic(ls: LoadedScenario, out: Path, only: list[str] | None, progress: Progress, warn=print) -> pd.DataFrame:
@@ -92,6 +115,7 @@ def run_periodic(ls: LoadedScenario, out: Path, only: list[str] | None, progress
             done += 1
             progress(f"{name}: SOC0 = {soc0:g} -> SOC after {st.repetitions} repetitions {ends[-1]:.4f}", done / total)
         if sc.output.plots:
-            rplots.periodic(traj, name, out / "plots" / f"periodic_{name}.png")
+            t = cc.cycle.time_s
+            rplots.periodic(traj, name, out / "plots" / f"periodic_{style.slug(name)}.png", (t, cc.cycle.speed_mps[: t.size] * 3.6))
         write_parquet(pd.DataFrame(rows), out / "summary.parquet", yaml_text)  # after each cycle
     return pd.DataFrame(rows)

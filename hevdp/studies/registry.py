@@ -19,6 +19,8 @@ STUDIES = {"reference": run_reference, "periodic": run_periodic, "cost_optimal":
 
 def run_study(ls: LoadedScenario, out: Path, only, progress, warn, jobs: int | None = None):
     fn = STUDIES[ls.scenario.study.kind]
+    from ..plots import style
+    style.set_formats(ls.scenario.output.figure_formats)   # the study's figures, PNG + these
     if ls.scenario.sweep and fn is run_periodic:
         from ..errors import ConfigError
         raise ConfigError(f"{ls.path}: sweep: the periodic study does not take a sweep block")
