@@ -7,7 +7,7 @@ HEVDP  := $(BIN)/hevdp
 # Orange County is not shipped (redistribution terms unclear); use the shared copy if present.
 export HEVDP_CYCLE_PATH ?= $(shell [ -d ../shared/cycles ] && cd ../shared/cycles && pwd)
 
-.PHONY: run test bench setup models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop clean help
+.PHONY: run test bench setup reproduce reproduce-quick models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop clean help
 
 help:
 	@echo "make run        set up .venv and run the reference study (configs/reference.yaml)"
@@ -22,6 +22,8 @@ help:
 	@echo "make sizing-supercap  motor sizes with a supercap (thesis 6.3.3, Tables 6.7/6.8) (long)"
 	@echo "make thermal    battery thermal management (thesis 6.5): Table 6.15, Fig. 6.27 -> results/thermal/"
 	@echo "make start-stop engine start/stop over t_idle,min (thesis 6.6): Figs. 6.29/6.30 -> results/start_stop/"
+	@echo "make reproduce  every chapter-6 study (resumed) and the report beside the thesis -> results/report/ (long)"
+	@echo "make reproduce-quick  the same on coarse grids (minutes) -> results/quick/report/"
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +40,13 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# every study of chapter 6 (hevdp/report/studies.yaml), resumed where done -> results/report/report.{md,html}
+reproduce: $(STAMP)
+	$(HEVDP) reproduce
+
+reproduce-quick: $(STAMP)
+	$(HEVDP) reproduce --quick
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py

@@ -1,4 +1,4 @@
-"""Command line: ``hevdp run | validate | cycles | plot | table``. Thin: parse, load the
+"""Command line: ``hevdp run | validate | cycles | plot | table | reproduce``. Thin: parse, load the
 scenario, hand over to a study, report. Bad input -> a one-line reason, exit code 2."""
 
 from __future__ import annotations
@@ -180,6 +180,19 @@ def table(
     with _progress(quiet) as progress:
         path = runs[number](ls, out_dir, cycle or None, progress)
     err.print(f"wrote {path}")
+
+
+@app.command()
+def reproduce(
+    quick: bool = typer.Option(False, "--quick", help="coarse grids and fewer sweep points (minutes, for CI)"),
+    root: Path = typer.Option(Path("results"), "--out", help="results root (quick mode: <root>/quick)"),
+    only: Optional[List[str]] = typer.Option(None, "--only", help="restrict to these studies of the report (repeatable)"),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", min=1, help="worker processes per study (default: cores)"),
+):
+    """Run (or resume) every chapter-6 study and write the report beside the thesis's values."""
+    from .report.build import reproduce as build
+    md, page = build(root, quick, only or None, jobs, log=lambda m: err.print(escape(m)))
+    err.print(f"wrote {md} and {page}")
 
 
 @app.command()

@@ -43,3 +43,54 @@ def test_printed_values_are_the_thesis_text():
                 if k in keys or tv.is_withheld(v):
                     continue
                 assert float(v) in numbers, (n, k, v)
+
+
+def _png_ok(p: Path) -> bool:
+    """A real figure: a PNG of some size whose pixels are not all one colour."""
+    import matplotlib.image as mpimg
+    if p.stat().st_size < 10_000:
+        return False
+    img = mpimg.imread(p)
+    return float(img[..., :3].std()) > 0.02
+
+
+def test_report_says_why_a_table_is_missing(tmp_path):
+    """A failed or absent study: its tables and figures are listed as not made, with the reason."""
+    from hevdp.report.build import StudyRun, study_entries, write_report
+    entries = {e["id"]: e for e in study_entries()["studies"]}
+    runs = {"cost_optimal": StudyRun("cost_optimal", ROOT / "configs/cost_optimal.yaml", tmp_path / "cost_optimal", [],
+                                     status="failed", reason="3 of 48 cases failed: infeasible", entry=entries["cost_optimal"]),
+            "causal": StudyRun("causal", Path("configs/causal_absent.yaml"), tmp_path / "causal", [], status="skipped",
+                               reason=entries["causal"]["absent"], entry=entries["causal"])}
+    md, page = write_report(runs, tmp_path / "report", quick=True, wall_s=1.0)
+    text = md.read_text()
+    for n in CHAPTER6:
+        assert f"### Table {n}:" in text, n
+    block = text.split("### Table 6.9:")[1].split("### Table")[0]
+    assert "Not made" in block and "3 of 48 cases failed: infeasible" in block
+    assert "Fig. 6.20" in text and "not made" in text.split("**Fig. 6.20**")[1].splitlines()[0]
+    assert "issue 17" in text                       # the causal benchmark: skipped, with the reason
+    assert "id='table-6.9'" in page.read_text()
+
+
+# the quick report of CI: three studies of the quick mode (the others' tables say "not part of this report")
+CI_STUDIES = ["reference", "cost_optimal", "thermal"]
+
+
+@pytest.mark.slow
+def test_quick_report(tmp_path):
+    """`hevdp reproduce --quick`: every chapter-6 table appears, every figure it shows is a real image."""
+    from hevdp.report.build import reproduce
+    md, page = reproduce(tmp_path, quick=True, only=CI_STUDIES, log=lambda m: None)
+    text, html = md.read_text(), page.read_text()
+    for n in CHAPTER6:
+        assert f"### Table {n}:" in text and f"id='table-{n}'" in html, n
+    shown = re.findall(r"!\[[^\]]*\]\((figures/[^)]+)\)", text)
+    assert len(shown) >= 8
+    for f in shown:
+        assert _png_ok(md.parent / f), f
+    assert html.count("data:image/") == len(shown)   # self-contained: every figure embedded
+    for fig in ("6.3", "6.4", "6.20", "6.27"):
+        assert f"![Fig. {fig}]" in text, fig
+    # the thesis's printed Braunschweig fuel of Table 6.9 (beta = 0) is compared with ours
+    assert re.search(r"\| Braunschweig, beta 0 \| fuel consumption \(l\) \| 6\.39 \| \d\.\d+ \|", text)

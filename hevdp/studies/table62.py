@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pandas as pd
+
 from ..config.loader import LoadedScenario, apply_overrides
+from ..io.parquet import write_parquet
 from ..io.text import write_text_atomic
 from ..models.series import evaluate
 from ..report import values as thesis
@@ -32,6 +35,7 @@ def run(ls: LoadedScenario, out_dir: Path, only, progress) -> Path:
              "| cycle | dSOC | iteration (total) | dI (A) | fuel ours (l) | fuel thesis (l) | time ours (s) | time thesis (s) |",
              "|---|---|---|---|---|---|---|---|"]
     done, total = 0, len(names) * len(CONFIGS)
+    records = []   # the rows as data too (the reproduction report reads them)
     for name in names:
         rows = []
         for label, dsoc, passes, di, method in CONFIGS:
@@ -52,10 +56,13 @@ def run(ls: LoadedScenario, out_dir: Path, only, progress) -> Path:
         ref = rows[-1][3]
         th = THESIS.get(name, {})
         for dsoc, it, di, fuel, t, key in rows:
+            records.append({"cycle": name, "config": key, "dsoc": float(dsoc), "iteration": it, "di_A": di,
+                            "fuel_L": fuel, "time_s": t})
             tf, tt = th.get(key, (None, None))
             rel = "100.00 %" if fuel == ref else f"{100 * (fuel / ref - 1):+.2f} %"
             lines.append(f"| {name} | {dsoc} | {it} | {di:.3f} | {fuel:.3f} ({rel}) | "
                          f"{tf if tf is not None else '[withheld]'} | {t:.1f} | {tt if tt is not None else '[withheld]'} |")
+    write_parquet(pd.DataFrame(records), out_dir / "table_6_2.parquet", ls.to_yaml())
     return write_text_atomic(out_dir / "table_6_2.md", "\n".join(lines) + "\n")
 
 
