@@ -1,0 +1,65 @@
+"""Figures: the common style, every format of output.figure_formats, real images (no DP run)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from hevdp.plots import reference as rplots
+from hevdp.plots import style
+
+
+def _real_png(p: Path) -> bool:
+    img = mpimg.imread(p)
+    return p.stat().st_size > 10_000 and float(img[..., :3].std()) > 0.02
+
+
+@pytest.fixture
+def formats():
+    style.set_formats(["png", "pdf", "svg"])
+    yield
+    style.set_formats(["png"])
+
+
+def test_labels_are_human():
+    assert style.cycle_name("orange_county") == "Orange County"
+    assert style.cycle_name("/tmp/pytest-1/trapez.csv") == "trapez"
+    assert style.case_label({"cycle.name": "manhattan", "vehicle.battery.capacity_Ah": 40.0}) == "Manhattan, C_BAT = 40 Ah"
+    assert style.slug("/tmp/x y/trapez.csv") == "trapez"
+    assert style.cycle_color("braunschweig") != style.cycle_color("manhattan")
+    with pytest.raises(ValueError, match="jpg"):
+        style.set_formats(["jpg"])
+
+
+def test_reference_figures_in_every_format(tmp_path, formats):
+    t = np.arange(600.0)
+    soc = 0.85 + 0.02 * np.sin(t / 50)
+    v = 30 * np.clip(np.sin(t / 40), 0, None)
+    p = rplots.soc_over_time([rplots.Trace("Braunschweig", style.cycle_color("braunschweig"), t, soc, v)], tmp_path / "soc.png")
+    its = [soc + 0.005 * (2 - q) for q in range(3)]
+    tubes = [(x - w / 2, x + w / 2) for x, w in zip(its, (1.0, 0.5, 0.25))]
+    q = rplots.idp_iterations(t, its, "braunschweig", tmp_path / "idp_iterations_braunschweig.png", tubes, [6.41, 6.40, 6.399])
+    rng = np.random.default_rng(1)
+    power = np.where(rng.random(t.size) < 0.5, 0.0, rng.uniform(20, 150, t.size))
+    eta = np.where(power > 0, 0.30 + 0.04 * rng.random(t.size), 0.0)
+    h = rplots.egu_efficiency_histogram({"Braunschweig": (eta, power)}, {"Braunschweig": "#0072B2"}, tmp_path / "h.png")
+    for f in (p, q, h):
+        assert _real_png(f), f
+        assert f.with_suffix(".pdf").stat().st_size > 1000 and f.with_suffix(".svg").stat().st_size > 1000
+    # a paper's two-column width, readable fonts
+    assert style.size("page")[0] == 7.0 and style.size("column")[0] == 3.5
+    assert style.RC["font.size"] >= 7
+
+
+def test_model_figures(tmp_path):
+    from hevdp.config.loader import load_vehicle
+    from hevdp.plots.models import plot_all
+    from hevdp.studies.common import build_bus
+    v, base = load_vehicle()
+    paths = plot_all(build_bus(v, base), tmp_path)
+    assert [p.name for p in paths] == ["motor_efficiency.png", "battery_ocv.png", "pe_efficiency.png", "egu_efficiency.png"]
+    for p in paths:
+        assert _real_png(p), p
