@@ -94,3 +94,23 @@ def test_quick_report(tmp_path):
         assert f"![Fig. {fig}]" in text, fig
     # the thesis's printed Braunschweig fuel of Table 6.9 (beta = 0) is compared with ours
     assert re.search(r"\| Braunschweig, beta 0 \| fuel consumption \(l\) \| 6\.39 \| \d\.\d+ \|", text)
+
+
+def test_deviation_above_two_percent_quotes_the_documented_reason(tmp_path):
+    import pandas as pd
+
+    from hevdp.report import tables as rt
+    from hevdp.report.build import StudyRun, _reason
+    out = tmp_path / "cost_optimal"
+    out.mkdir()
+    pd.DataFrame([{"cycle": "braunschweig", "capacity_Ah": 40.0, "beta": 0.0, "feasible": True, "fuel_L": 6.40,
+                   "aging_cyclic_nonlinear": 6.32e-5, "aging_cyclic_constant": 2.57e-4}]).to_parquet(out / "summary.parquet")
+    runs = {"cost_optimal": StudyRun("cost_optimal", ROOT / "configs/cost_optimal.yaml", out, [], status="ok")}
+    rep = rt.build("6.9", rt.Outputs(runs))
+    got = {r.note: r for r in rep.rows if r.keys == "Braunschweig, beta 0"}
+    assert got["fuel_L"].deviation == pytest.approx(6.40 / 6.39 - 1)
+    assert _reason(rep, got["fuel_L"]) == ("", "")                  # within 2 %: no reason needed
+    assert got["aging_nonlinear"].deviation == pytest.approx(1.0)   # twice the thesis's 3.16e-5
+    why, ref = _reason(rep, got["aging_nonlinear"])
+    assert ref == "docs/aging.md" and "Woehler" in why
+    assert got["aging_constant"].deviation == pytest.approx(0.0)

@@ -18,6 +18,7 @@ from typing import Callable
 import yaml
 
 from ..errors import InputError
+from ..io.parquet import read_metadata
 from ..io.text import write_text_atomic
 from . import tables as rt
 from . import values as tv
@@ -62,7 +63,11 @@ def _run_entry(run: StudyRun, quick_cycles: list[str] | None, progress, jobs: in
                 run.warnings.append(f"quick mode: cycles {', '.join(left)} not run")
         warn = run.warnings.append
         if e.get("runner", "run") == "table62":
-            table62.run(ls, run.out, only, progress)
+            done = run.out / "table_6_2.parquet"   # resumed like a sweep: same scenario, same cycles
+            if done.is_file() and read_metadata(done)["scenario"] == ls.to_yaml():
+                run.warnings.append("reused: table_6_2.parquet of the same scenario")
+            else:
+                table62.run(ls, run.out, only, progress)
         else:
             registry.run_study(ls, run.out, only, progress, warn, jobs=jobs)
         run.status = "ok"
