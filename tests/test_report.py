@@ -73,8 +73,8 @@ def test_report_says_why_a_table_is_missing(tmp_path):
     assert "id='table-6.9'" in page.read_text()
 
 
-# the quick report of CI: three studies of the quick mode (the others' tables say "not part of this report")
-CI_STUDIES = ["reference", "cost_optimal", "thermal"]
+# the quick report of CI: four studies of the quick mode (the others' tables say "not part of this report")
+CI_STUDIES = ["models", "reference", "cost_optimal", "thermal"]
 
 
 @pytest.mark.slow
@@ -86,7 +86,7 @@ def test_quick_report(tmp_path):
     for n in CHAPTER6:
         assert f"### Table {n}:" in text and f"id='table-{n}'" in html, n
     shown = re.findall(r"!\[[^\]]*\]\((figures/[^)]+)\)", text)
-    assert len(shown) >= 8
+    assert len(shown) >= 12
     for f in shown:
         assert _png_ok(md.parent / f), f
     assert html.count("data:image/") == len(shown)   # self-contained: every figure embedded

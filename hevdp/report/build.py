@@ -62,7 +62,14 @@ def _run_entry(run: StudyRun, quick_cycles: list[str] | None, progress, jobs: in
             if left:
                 run.warnings.append(f"quick mode: cycles {', '.join(left)} not run")
         warn = run.warnings.append
-        if e.get("runner", "run") == "table62":
+        runner = e.get("runner", "run")
+        if runner == "models":
+            from ..plots import style
+            from ..plots.models import plot_all
+            from ..studies.common import build_bus
+            style.set_formats(ls.scenario.output.figure_formats)
+            plot_all(build_bus(ls.scenario.vehicle, ls.base_dir), run.out)
+        elif runner == "table62":
             done = run.out / "table_6_2.parquet"   # resumed like a sweep: same scenario, same cycles
             if done.is_file() and read_metadata(done)["scenario"] == ls.to_yaml():
                 run.warnings.append("reused: table_6_2.parquet of the same scenario")

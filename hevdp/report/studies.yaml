@@ -3,10 +3,21 @@
 # it feeds, its figures with the thesis's figure numbers, and its quick-mode settings (`--set`
 # overrides on coarse grids and fewer sweep points, or `skip` with the reason). An entry with
 # `optional: true` whose config does not exist is reported as skipped, with its reason.
-# `runner`: `run` (default, `hevdp run CONFIG --out`) or `table62` (`hevdp table 6.2`);
+# `runner`: `run` (default, `hevdp run CONFIG --out`), `table62` (`hevdp table 6.2`) or `models`
+# (`hevdp plot models`: the component figures of the config's vehicle);
 # `include`: Markdown tables of the study shown as they are (no thesis values to compare).
 quick_cycles: [braunschweig]   # quick mode: the cycle with the thesis's printed values
 studies:
+  - id: models
+    runner: models
+    config: configs/reference.yaml
+    make: make models
+    section: "5 / 6.3.1"
+    figures:
+      - {file: motor_efficiency.png, figure: "6.9 (a)", caption: "Traction motor efficiency with S1 and S2 torques (c_ov = 1.5 = 600/400 Nm; thesis Fig. 6.9 a: c_ov = 3)"}
+      - {file: battery_ocv.png, figure: "5.4", caption: "Battery OCV and terminal voltages at the admissible maximum currents"}
+      - {file: pe_efficiency.png, figure: "5.5", caption: "Power electronics efficiency"}
+      - {file: egu_efficiency.png, figure: "5.6", caption: "Best EGU efficiency over its electrical power"}
   - id: reference
     config: configs/reference.yaml
     make: make run
