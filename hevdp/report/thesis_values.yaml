@@ -191,21 +191,30 @@ tables:
       - {cycle: braunschweig, capacity_Ah: 80, hours_per_year: 2000, op_fuel_EUR: 5.71, op_battery_EUR: 0.65, op_brake_EUR: 0.03, op_total_EUR: 6.39, fuel_kEUR: 236.4, battery_kEUR: 28.8, brake_kEUR: 5, total_kEUR: 270.2}
       - {cycle: braunschweig, capacity_Ah: 80, hours_per_year: 5000, op_fuel_EUR: 5.74, op_battery_EUR: 0.35, op_brake_EUR: 0.03, op_total_EUR: 6.12, fuel_kEUR: 594.7, battery_kEUR: 43.2, brake_kEUR: 5, total_kEUR: 642.9}
     reasons: &costreasons
+      op_fuel_EUR:
+        reason: "fuel from our component maps: the EGU is calibrated on Braunschweig at 40 Ah and beta = 0 only; the life-cycle-optimal beta comes from our sweep's values"
+        ref: docs/models.md
+      fuel_kEUR:
+        reason: "fuel from our component maps: the EGU is calibrated on Braunschweig at 40 Ah and beta = 0 only; the life-cycle-optimal beta comes from our sweep's values"
+        ref: docs/models.md
       op_battery_EUR:
-        reason: "battery costs follow the number of batteries (a whole number) and the aging of our Woehler model and SOC trajectories"
+        reason: "ours divide the life-cycle costs (whole batteries) by N_CYC; the thesis prices the aging per cycle (aging x c_bat x E_BAT), and our aging follows the Woehler model and our SOC trajectories"
+        ref: docs/aging.md
+      op_brake_EUR:
+        reason: "ours divide the life-cycle costs (whole brake sets) by N_CYC; the thesis prices the wear per cycle (wear x 5000 EUR), and our braking energy depends on the public motor map and the 12C bound"
         ref: docs/aging.md
       battery_kEUR:
         reason: "a whole number of batteries: one battery more or less is a step of c_bat x E_BAT"
         ref: docs/aging.md
-      op_brake_EUR:
-        reason: "brake wear is linear in our mechanical braking energy, which depends on the public motor map and the 12C bound"
-        ref: docs/aging.md
       brake_kEUR:
         reason: "a whole number of brake sets (5000 EUR each)"
         ref: docs/aging.md
-      "*":
-        reason: "fuel per cycle from our component maps: the thesis's Braunschweig fuel at 40 Ah is matched by the EGU calibration; other capacities and betas are not tuned"
-        ref: docs/models.md
+      op_total_EUR:
+        reason: "the sum of the fuel, battery and brake rows (see their reasons)"
+        ref: docs/aging.md
+      total_kEUR:
+        reason: "the sum of the fuel, battery and brake rows (see their reasons)"
+        ref: docs/aging.md
   "6.14":
     title: Operating and life-cycle costs, Braunschweig, 2 EUR/l, 200 EUR/kWh
     section: "6.4.3"
