@@ -75,7 +75,7 @@ def idp_iterations(t: np.ndarray, iterations: list[np.ndarray], cycle: str, path
         k = np.arange(1, len(fuels) + 1)
         axf.plot(k, fuels, "o-", color="k")
         for kk, f in zip(k, fuels):
-            axf.annotate(f"{f:.3f}", (kk, f), textcoords="offset points", xytext=(0, 5), ha="center", fontsize=6)
+            axf.annotate(f"{f:.4f}", (kk, f), textcoords="offset points", xytext=(0, 5), ha="center", fontsize=5.5)
         axf.set_xticks(k)
         axf.set_xlabel("IDP pass (-)")
         axf.set_ylabel("fuel f_c (l)")
@@ -91,35 +91,38 @@ IDLE_BELOW_KW = 1.0   # EGU powers below this count as idling (grid residue arou
 
 
 def egu_efficiency_histogram(data: dict[str, tuple[np.ndarray, np.ndarray]], colors: dict[str, str], path: Path,
-                             width: float = 0.025) -> Path:
+                             width: float = 0.01) -> Path:
     """Fig. 6.4: (a) share of time steps idling (its own bar) and per EGU efficiency class;
     (b) the EGU's electrical energy per efficiency class. ``data``: label -> (efficiency,
-    EGU power in kW) per time step."""
+    EGU power in kW) per time step. Classes of ``width`` from the 1st percentile of the
+    operating points' efficiencies up; the rare points below fall into the first class."""
     fig, (a1, a2) = plt.subplots(1, 2, figsize=style.size("page", height=2.8), gridspec_kw={"width_ratios": [1.25, 1]})
-    effs = [e[p >= IDLE_BELOW_KW] for e, p in data.values()]
-    top = max([float(e.max()) for e in effs if e.size] + [0.3])
-    lo = min([float(e.min()) for e in effs if e.size] + [top])
-    bins = np.arange(np.floor(lo / width) * width, top + width, width)
+    effs = np.concatenate([e[p >= IDLE_BELOW_KW] for e, p in data.values()] + [np.zeros(0)])
+    top = float(effs.max()) if effs.size else 0.3
+    lo = float(np.percentile(effs, 1)) if effs.size else 0.0
+    bins = np.arange(np.floor(lo / width) * width - width, top + width, width)
     m = len(data)
     bw = width * 100 / (m + 1)
     for q, (label, (eta, p)) in enumerate(data.items()):
         c = colors[label]
         run = p >= IDLE_BELOW_KW
         idle_share = 100 * np.mean(~run)
-        a1.bar(bins[0] * 100 - 4 + (q - (m - 1) / 2) * 1.6 / m * 1.5, idle_share, width=1.5 / m * 1.5, color=c)
+        a1.bar(bins[0] * 100 - 3 * width * 100 + (q - (m - 1) / 2) * bw, idle_share, width=bw, color=c)
         h, _ = np.histogram(np.clip(eta[run], bins[0], bins[-1] - 1e-9), bins=bins)
         a1.bar(bins[:-1] * 100 + (q + 0.5) * bw, 100 * h / max(eta.size, 1), width=bw, color=c, align="edge", label=label)
         e, _ = np.histogram(np.clip(eta[run], bins[0], bins[-1] - 1e-9), bins=bins, weights=p[run])
         a2.bar(bins[:-1] * 100 + (q + 0.5) * bw, 100 * e / max(float(np.sum(p[run])), 1e-12), width=bw, color=c,
                align="edge", label=label)
-    x0 = bins[0] * 100
-    ticks = np.arange(np.ceil(x0 / 5) * 5, top * 100 + width * 100, 5)
-    a1.set_xticks([x0 - 4, *ticks], ["idle", *[f"{v:g}" for v in ticks]])
-    a1.axvline(x0 - 1.5, color="0.6", lw=0.6)
-    a1.set_xlabel("EGU efficiency η_EGU (%)")
+    x0, w = bins[0] * 100, width * 100
+    ticks = bins[:-1:max(1, (len(bins) - 1) // 8)] * 100
+    labels = [f"<{x0 + w:g}" if k == 0 else f"{v:g}" for k, v in enumerate(np.round(ticks, 2))]
+    a1.set_xticks([x0 - 3 * w, *(ticks + 0.5 * w)], ["idle", *labels])
+    a1.axvline(x0 - 1.5 * w, color="0.6", lw=0.6)
+    a2.set_xticks(ticks + 0.5 * w, labels)
+    a1.set_xlabel("EGU efficiency class η_EGU (%, lower edge)")
     a1.set_ylabel("share of time steps (%)")
     a1.set_title("(a) operating points over time", loc="left")
-    a2.set_xlabel("EGU efficiency η_EGU (%)")
+    a2.set_xlabel("EGU efficiency class η_EGU (%, lower edge)")
     a2.set_ylabel("share of EGU energy (%)")
     a2.set_title("(b) energy-weighted", loc="left")
     style.legend_right(a2)
