@@ -114,3 +114,10 @@ def test_deviation_above_two_percent_quotes_the_documented_reason(tmp_path):
     why, ref = _reason(rep, got["aging_nonlinear"])
     assert ref == "docs/aging.md" and "Woehler" in why
     assert got["aging_constant"].deviation == pytest.approx(0.0)
+
+
+def test_unknown_study_is_a_clear_error(tmp_path):
+    from hevdp.errors import InputError
+    from hevdp.report.build import reproduce
+    with pytest.raises(InputError, match="--only bogus: not a study of the report"):
+        reproduce(tmp_path, only=["bogus"], log=lambda m: None)

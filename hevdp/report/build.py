@@ -89,6 +89,10 @@ def run_studies(root: Path, quick: bool, only: list[str] | None = None, jobs: in
                 progress: Callable[[str, float], None] = lambda m, f: None, log=print) -> dict[str, StudyRun]:
     """Every study of ``studies.yaml`` (or the ``only`` ones): run, resume or skip with a reason."""
     spec = study_entries()
+    ids = [e["id"] for e in spec["studies"]]
+    unknown = [o for o in only or [] if o not in ids]
+    if unknown:
+        raise InputError(f"--only {', '.join(unknown)}: not a study of the report ({', '.join(ids)})")
     runs: dict[str, StudyRun] = {}
     for e in spec["studies"]:
         if only and e["id"] not in only:
