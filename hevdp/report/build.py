@@ -97,9 +97,7 @@ def run_studies(root: Path, quick: bool, only: list[str] | None = None, jobs: in
     for e in spec["studies"]:
         if only and e["id"] not in only:
             continue
-        cfg = Path(e["config"])
-        if not cfg.is_file() and (_PROJECT / cfg).is_file():   # run from outside the checkout
-            cfg = _PROJECT / cfg
+        cfg = _config_path(e)   # relative to the working directory, else to the checkout
         sets = list((e.get("quick") or {}).get("set", [])) if quick else []
         run = StudyRun(e["id"], cfg, Path(root) / e["id"], sets, entry=e)
         runs[e["id"]] = run
@@ -173,8 +171,14 @@ def collect_figures(runs: dict[str, StudyRun]) -> list[Figure]:
     return figs
 
 
+def _config_path(entry: dict) -> Path:
+    cfg = Path(entry["config"])
+    return _PROJECT / cfg if not cfg.is_file() and (_PROJECT / cfg).is_file() else cfg
+
+
 def _table_reports(runs: dict[str, StudyRun]) -> list[rt.TableReport]:
-    out = rt.Outputs(runs)
+    configs = {e["id"]: _config_path(e) for e in study_entries()["studies"] if _config_path(e).is_file()}
+    out = rt.Outputs(runs, configs)
     reps = []
     for n in tv.table_numbers():
         rep = rt.build(n, out)

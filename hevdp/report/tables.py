@@ -55,8 +55,9 @@ class TableReport:
 class Outputs:
     """The studies' outputs under the results root, with the state of each study run."""
 
-    def __init__(self, runs: dict):
+    def __init__(self, runs: dict, configs: dict | None = None):
         self.runs = runs    # study id -> build.StudyRun
+        self.configs = configs or {}   # study id -> scenario file, for studies not run
 
     def _run(self, study: str):
         r = self.runs.get(study)
@@ -73,7 +74,11 @@ class Outputs:
         return pd.read_parquet(p)
 
     def scenario(self, study: str):
+        """The study's scenario (as run, or its file when it was not run: inputs only)."""
         from ..config.loader import load_scenario
+        r = self.runs.get(study)
+        if r is None and study in self.configs:
+            return load_scenario(self.configs[study])
         r = self._run(study)
         return load_scenario(r.config, r.sets)
 
