@@ -231,8 +231,9 @@ def _includes(runs: dict[str, StudyRun]) -> list[tuple[str, str]]:
     for r in runs.values():
         for inc in r.entry.get("include", []):
             p = r.out / inc
-            out.append((f"{r.id}: {inc}", p.read_text() if p.is_file() else
-                        f"*Not made:* {r.reason or 'the study wrote no ' + inc}"))
+            text = p.read_text() if p.is_file() else f"*Not made:* {r.reason or 'the study wrote no ' + inc}"
+            # the study's own headings sit below the report's
+            out.append((f"{r.id}: {inc}", "\n".join("###" + ln if ln.startswith("# ") else ln for ln in text.splitlines())))
     return out
 
 
@@ -327,7 +328,17 @@ def _html(head: list[str], runs, reps, figs) -> str:
         if rep.notes:
             b.append("<ul class='note'>" + "".join(f"<li>{_esc(n)}</li>" for n in rep.notes) + "</ul>")
     for title, text in _includes(runs):
-        b += [f"<h3>{_esc(title)}</h3>", _html_md_table(text.splitlines()) or f"<pre>{_esc(text)}</pre>"]
+        b.append(f"<h3>{_esc(title)}</h3>")
+        block: list[str] = []
+        for ln in text.splitlines() + [""]:   # pipe tables as tables, other lines as paragraphs
+            if ln.startswith("|"):
+                block.append(ln)
+                continue
+            if block:
+                b.append(_html_md_table(block))
+                block = []
+            if ln.strip():
+                b.append(f"<p class='note'>{_esc(ln.lstrip('#').strip())}</p>")
     b.append("<h2>Figures</h2>")
     for f in figs:
         label = f"Fig. {f.number}" if f.number[0].isdigit() or f.number[0] == "C" else f.number

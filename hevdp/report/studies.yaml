@@ -51,6 +51,7 @@ studies:
     config: configs/sizing_sources.yaml
     make: make sizing
     section: "6.2"
+    include: [tables/pareto_sources.md]
     figures:
       - {file: plots/fig_6_5.png, figure: "6.5", caption: "Minimum EGU power over the battery capacity"}
       - {file: plots/fig_6_6.png, figure: "6.6", caption: "Fuel at the minimum EGU power"}
@@ -69,6 +70,7 @@ studies:
     config: configs/sizing_motors_gears.yaml
     make: make sizing-motors
     section: "6.3.2"
+    include: [tables/second_gear.md]
     figures:
       - {file: plots/fig_6_14.png, figure: "6.14", caption: "Motor sizes over the second gear ratio"}
       - {file: plots/fig_6_15.png, figure: "6.15", caption: "Fuel over the second gear ratio"}
@@ -119,6 +121,7 @@ studies:
     config: configs/start_stop.yaml
     make: make start-stop
     section: "6.6"
+    include: [tables/start_stop.md]
     figures:
       - {file: plots/fig_6_29.png, figure: "6.29", caption: "Engine starts over the minimum idle time"}
       - {file: plots/fig_6_30.png, figure: "6.30", caption: "Fuel over the minimum idle time"}
