@@ -157,10 +157,7 @@ def plot_models(
     sets: Optional[List[str]] = SetOpt,
 ):
     """Component figures: motor efficiency map, OCV, PE and EGU efficiency."""
-    from .config.schema import OutputConfig
-    from .plots import style
     from .plots.models import plot_all
-    style.set_formats(OutputConfig().figure_formats)
     for p in plot_all(_bus_for(config, sets), out_dir):
         err.print(f"wrote {p}")
 
