@@ -1,4 +1,4 @@
-"""Command line: ``hevdp run | validate | cycles | plot | table | reproduce``. Thin: parse, load the
+"""Command line: ``hevdp run | validate | cycles | plot | table``. Thin: parse, load the
 scenario, hand over to a study, report. Bad input -> a one-line reason, exit code 2."""
 
 from __future__ import annotations

@@ -28,18 +28,29 @@ def reference_case(case: Case, base_dir: Path):
     sc = case.scenario
     bus, cc = case_setup(sc, base_dir)
     res = solve_case(sc, bus, cc)
+    return res.summary() | pass_summary(res) | {"feasible": True}, trajectory_with_passes(res)
+
+
+def trajectory_with_passes(res) -> pd.DataFrame:
+    """A case's trajectory with the SOC of every IDP pass (``soc_iteration_<k>``, Fig. 6.3) and
+    the pass's state window, the IDP tube (``soc_tube_lo/hi_iteration_<k>``)."""
     traj = res.trajectory()
-    per_pass = {}
     for k, s in enumerate(res.result.iterations):
         traj[f"soc_iteration_{k + 1}"] = s.x[:-1]
-        # the pass's state window (the IDP tube of Fig. 6.3) and its fuel (Table 6.2, pass 1 of 5)
         g = s.grids
         traj[f"soc_tube_lo_iteration_{k + 1}"] = g.g0[:-1]
         traj[f"soc_tube_hi_iteration_{k + 1}"] = g.g0[:-1] + g.d * (g.n - 1)
-        sig = evaluate(bus, cc.demand, s.x, s.control)
-        per_pass[f"fuel_L_iteration_{k + 1}"] = float(np.sum(sig.fuel_rate_L_per_s) * cc.cycle.dt_s)
-        per_pass[f"runtime_s_iteration_{k + 1}"] = s.runtime_s
-    return res.summary() | per_pass | {"feasible": True}, traj
+    return traj
+
+
+def pass_summary(res) -> dict:
+    """Fuel and time of every IDP pass (Fig. 6.3; Table 6.2 reports pass 1 of 5)."""
+    out = {}
+    for k, s in enumerate(res.result.iterations):
+        sig = evaluate(res.bus, res.cycle.demand, s.x, s.control)
+        out[f"fuel_L_iteration_{k + 1}"] = float(np.sum(sig.fuel_rate_L_per_s) * res.cycle.cycle.dt_s)
+        out[f"runtime_s_iteration_{k + 1}"] = s.runtime_s
+    return out
 
 
 def run_reference(ls: LoadedScenario, out: Path, only: list[str] | None, progress: Progress, warn=print,
