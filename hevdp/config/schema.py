@@ -296,10 +296,10 @@ class StudyConfig(_Strict):
 
 class OutputConfig(_Strict):
     dir: str | None = Field(None, description="output folder; default results/<scenario name>")
-    plots: bool = Field(True, description="write PNG figures")
-    trajectories: bool = Field(True, description="write per-case trajectories")
     figure_formats: list[Literal["png", "pdf", "svg"]] = Field(
         ["png", "pdf"], description="formats of every figure; PNG is always written (the report embeds it)")
+    plots: bool = Field(True, description="write PNG figures")
+    trajectories: bool = Field(True, description="write per-case trajectories")
 
 
 class Scenario(_Strict):
