@@ -431,6 +431,8 @@ class StudyConfig(_Strict):
 
 class OutputConfig(_Strict):
     dir: str | None = Field(None, description="output folder; default results/<scenario name>")
+    figure_formats: list[Literal["png", "pdf", "svg"]] = Field(
+        ["png", "pdf"], description="formats of every figure; PNG is always written (the report embeds it)")
     plots: bool = Field(True, description="write PNG figures")
 
 
