@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import signal
+import threading
 import sys
 import time
 from pathlib import Path
@@ -30,7 +31,12 @@ from hevdp.studies.reference import run_reference
 from hevdp.studies.sweep_status import status
 
 ROOT = Path(__file__).resolve().parents[1]
-TIMING = ["runtime_s", "transitions_per_s"]  # wall-clock columns: the only ones that may differ
+
+
+def timing(column: str) -> bool:
+    """Wall-clock columns (runtime_s, runtime_s_iteration_<k>, transitions_per_s): the only
+    ones that may differ between runs."""
+    return column.startswith("runtime_s") or column.endswith("_per_s")
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +83,9 @@ def pool_out(scenario, tmp_path_factory) -> Path:
 
 def assert_same_results(a: Path, b: Path) -> None:
     """Summary (less its wall-clock column) and every trajectory identical, bit for bit."""
-    sa, sb = (pd.read_parquet(p / "summary.parquet").drop(columns=TIMING) for p in (a, b))
+    sa, sb = (pd.read_parquet(p / "summary.parquet") for p in (a, b))
+    sa, sb = (s.drop(columns=[c for c in s.columns if timing(c)]) for s in (sa, sb))
+    assert "runtime_s" in pd.read_parquet(a / "summary.parquet").columns and "fuel_L" in sa.columns
     assert len(sa) == 4
     pd.testing.assert_frame_equal(sa, sb, check_exact=True)
     for cid in sa["case_id"]:
@@ -119,23 +127,27 @@ def test_dask_sweep_identical_to_pool_and_status(scenario, cluster, pool_out, tm
 
 def test_worker_killed_mid_case_is_rerun_elsewhere(scenario, cluster, pool_out, tmp_path):
     lc, client = cluster
+    pids = client.run(os.getpid)
     killed: list[int] = []
+    stop = threading.Event()
 
-    def progress(msg, frac):
-        if killed or frac == 0:
-            return
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:  # a worker that is running a case right now
-            busy = [w for w, tasks in client.processing().items() if tasks]
+    def killer():  # the first worker the scheduler has given a case to, killed by PID
+        while not stop.is_set():
+            busy = [w for w, tasks in client.processing().items() if tasks and w in pids]
             if busy:
-                pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
-                os.kill(pid, signal.SIGKILL)
-                killed.append(pid)
+                os.kill(pids[busy[0]], signal.SIGKILL)
+                killed.append(pids[busy[0]])
                 return
-            time.sleep(0.01)
+            time.sleep(0.002)
 
+    t = threading.Thread(target=killer, daemon=True)
+    t.start()
     out = tmp_path / "killed"
-    _run(load_scenario(scenario), out, DaskExecutor(lc.scheduler_address), progress=progress)
+    try:
+        _run(load_scenario(scenario), out, DaskExecutor(lc.scheduler_address))
+    finally:
+        stop.set()
+        t.join(10)
     assert killed, "no worker was busy to be killed"
     assert_same_results(pool_out, out)
     assert killed[0] not in client.run(os.getpid).values()  # the nanny started a new worker
