@@ -45,11 +45,12 @@ def test_dp_keeps_the_supercap_voltage_where_the_motors_need_it(bus, braunschwei
     import dataclasses
 
     from hevdp.dp.shift import StageGrids, solve
+    from hevdp.config.loader import load_vehicle
     from hevdp.models.supercap import Supercap
     from hevdp.studies.soc_problem import build_soc_problem, control_grid
 
     motor = dataclasses.replace(bus.motor, max_torque_Nm=560.0, continuous_torque_Nm=560.0 / 1.5)
-    sc_bus = dataclasses.replace(bus, motor=motor, battery=Supercap(capacitance_F=51.0).as_battery(),
+    sc_bus = dataclasses.replace(bus, motor=motor, battery=Supercap(**(load_vehicle()[0].supercap.model_dump() | {"capacitance_F": 51.0})).as_battery(),
                                  mass_ref_storage_kg=bus.battery.mass_kg)
     c = braunschweig[0]
     kin = stage_kinematics(c.speed_mps[:301], c.grade_percent[:301], c.dt_s)

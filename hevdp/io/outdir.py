@@ -112,9 +112,20 @@ def prepare_output(dest: Path, scenario, scenario_yaml: str, force: bool = False
     replace = check_output(dest, scenario, force, scenario_path)
     marker = _marker_text(scenario_key(scenario), scenario_yaml)
     if not replace:
+        created = not dest.exists()
+        fresh = created or not any(dest.iterdir())
         dest.mkdir(parents=True, exist_ok=True)
         write_text_atomic(dest / MARKER, marker)
-        yield dest
+        try:
+            yield dest
+        except BaseException:
+            # a run that ends before writing anything (bad input, every case refused) leaves
+            # a new or empty folder as it found it, not holding only the scenario file
+            if fresh and [p.name for p in dest.iterdir()] == [MARKER]:
+                (dest / MARKER).unlink(missing_ok=True)
+                if created:
+                    dest.rmdir()
+            raise
         return
     stage = dest.parent / f".{dest.name}.new-{os.getpid()}"
     shutil.rmtree(stage, ignore_errors=True)

@@ -218,9 +218,20 @@ def compute_case(fn: CaseFn, case: Case, base_dir: str, threads: int) -> tuple[d
     return row, traj
 
 
-def case_error(exc: Exception) -> str:
+class CaseFailure(str):
+    """A failed case's reason, carrying the exit code of its cause: 2 for bad input (e.g. a grid
+    too large for the memory), 3 for an infeasible case or a crash. Pickles with its code, so it
+    crosses process and Dask boundaries."""
+
+    exit_code = 3
+
+
+def case_error(exc: Exception) -> CaseFailure:
     """A failed case's reason: the message of a user error, else the exception and traceback."""
-    return str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+    user = isinstance(exc, InputError)
+    out = CaseFailure(str(exc) if user else f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}")
+    out.exit_code = 2 if user and not isinstance(exc, InfeasibleError) else 3
+    return out
 
 
 def write_case(out: Path, case: Case, row: dict, traj: "pd.DataFrame | None") -> dict:
@@ -389,10 +400,13 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     return collect(out, cases, ls), failures
 
 
-def failures_error(failures: list[tuple[Case, str]], n_cases: int) -> InfeasibleError:
-    """One error naming every failed case with the first line of its reason."""
-    msg = "; ".join(f"{c.label}: {e.splitlines()[0]}" for c, e in failures)
-    return InfeasibleError(f"{len(failures)} of {n_cases} cases failed: {msg}")
+def failures_error(failures: list[tuple[Case, str]], n_cases: int) -> InputError:
+    """One error naming every failed case with the first line of its reason: exit code 2 when
+    every case failed on bad input (``CaseFailure.exit_code``), else 3 (infeasible)."""
+    msg = f"{len(failures)} of {n_cases} cases failed: " + "; ".join(f"{c.label}: {e.splitlines()[0]}" for c, e in failures)
+    if all(getattr(e, "exit_code", 3) == 2 for _, e in failures):
+        return InputError(msg)
+    return InfeasibleError(msg)
 
 
 def trajectory_paths(out: Path, cases: list[Case]) -> dict[str, Path]:
