@@ -58,7 +58,11 @@ def test_solve_then_run_same_case(scenario, tmp_path):
     res = hevdp.run(scenario, tmp_path / "out", jobs=1, progress=lambda m, f: messages.append((m, f)))
     assert res.path == (tmp_path / "out").resolve()
     passes = [(m, f) for m, f in messages if "DP pass" in m]   # a single case reports its passes
-    assert [f for _, f in passes] == [0.5, 1.0] and "about 0 s left" in passes[-1][0]
+    fractions = [f for _, f in passes]
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0 and "about 0 s left" in passes[-1][0]
+    # ... and, inside each pass, its blocks of backward stages with the time left
+    assert any(0 < f < 0.5 for f in fractions) and any(0.5 < f < 1 for f in fractions), fractions
+    assert all(" left" in m for m, f in passes if f > 0)
     assert res.summary["fuel_L"].iloc[0] == sol.fuel_L
     assert res.case_ids == [sol.case_id]
     pd.testing.assert_frame_equal(res.trajectory(cycle="bs120"), sol.trajectory)

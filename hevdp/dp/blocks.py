@@ -12,10 +12,14 @@ extra calls cost well under 0.1 % of a pass, and the result is bit for bit that 
 from __future__ import annotations
 
 import time
+from contextvars import ContextVar
 from typing import Callable
 
 BLOCK_S = 0.25     # target wall time of one block of stages
 FIRST_BLOCK = 4    # stages of the first block (which may include the kernel's compilation)
+
+# Called after every block as ``hook(stages_done, n_stages)`` when set (progress of a long pass).
+STAGE_PROGRESS: ContextVar[Callable[[int, int], None] | None] = ContextVar("hevdp_stage_progress", default=None)
 
 
 def backward_in_blocks(n_stages: int, run: Callable[[int, int], tuple]) -> tuple:
@@ -24,6 +28,7 @@ def backward_in_blocks(n_stages: int, run: Callable[[int, int], tuple]) -> tuple
     infeasible stage (the recursion stops there), like one call over all stages."""
     k_hi = n_stages
     size = FIRST_BLOCK
+    hook = STAGE_PROGRESS.get()
     totals: list | None = None
     bad = -1
     while k_hi > 0:
@@ -34,6 +39,8 @@ def backward_in_blocks(n_stages: int, run: Callable[[int, int], tuple]) -> tuple
         totals = counts if totals is None else [a + b for a, b in zip(totals, counts)]
         if bad >= 0:
             break
+        if hook is not None:
+            hook(n_stages - k_lo, n_stages)
         k_hi = k_lo
         size = max(1, min(4 * size, int(BLOCK_S / max(per_stage, 1e-9))))
     if totals is None:  # no stage at all

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -13,6 +14,7 @@ import pandas as pd
 
 from ..config.schema import Scenario
 from ..cycles import kinematics
+from ..dp.blocks import STAGE_PROGRESS
 from ..dp.memory import check_problem
 from ..dp.shift import IDPResult, ShiftProblem, StageGrids, solve, solve_idp
 from ..errors import ConfigError
@@ -131,9 +133,12 @@ def pass_progress(progress: Callable[[str, float], None], label: str):
     time so far and an estimate of the time left (passes take about equally long)."""
     t0 = time.perf_counter()
 
-    def hook(k: int, n: int) -> None:
+    def hook(k: float, n: int) -> None:
+        """``k``: passes done, fractional inside a pass (its backward stages done)."""
         spent = time.perf_counter() - t0
-        progress(f"{label}: DP pass {k}/{n}, {spent:.0f} s, about {spent / k * (n - k):.0f} s left", k / n)
+        now = min(n, math.floor(k) + (k > math.floor(k)))
+        left = f", about {spent / k * (n - k):.0f} s left" if k > 0 else ""
+        progress(f"{label}: DP pass {max(now, 1)}/{n}, {spent:.0f} s{left}", k / n)
 
     token = PASS_PROGRESS.set(hook)
     try:
@@ -149,20 +154,28 @@ def run_solver(sc: Scenario, prob, solve_fn, solve_idp_fn, on_iteration=None, me
     check_problem(prob, StageGrids.nodes(st.soc_min, st.soc_max, so.soc_step),  # before any work
                   f"raise solver.soc_step (now {so.soc_step:g}; it sets the state grid) or solver.current_step_A")
     hook = PASS_PROGRESS.get()
-    if hook is not None:
+    token = None
+    if hook is not None:  # progress per pass and, inside a pass, per block of backward stages
         n_pass = so.iterations if (method or so.method) == "idp" else 1
-        inner = on_iteration
+        inner, passes = on_iteration, [0]
 
         def on_iteration(k, sol):
             if inner:
                 inner(k, sol)
+            passes[0] = k + 1
             hook(k + 1, n_pass)
-    if (method or so.method) == "idp":
-        return solve_idp_fn(prob, so.soc_step, so.iterations, so.reduction_factor, on_iteration)
-    sol = solve_fn(prob, StageGrids.full(st.soc_min, st.soc_max, so.soc_step, prob.n_stages))
-    if on_iteration:
-        on_iteration(0, sol)
-    return IDPResult([sol])
+
+        token = STAGE_PROGRESS.set(lambda done, total: hook(passes[0] + done / total, n_pass))
+    try:
+        if (method or so.method) == "idp":
+            return solve_idp_fn(prob, so.soc_step, so.iterations, so.reduction_factor, on_iteration)
+        sol = solve_fn(prob, StageGrids.full(st.soc_min, st.soc_max, so.soc_step, prob.n_stages))
+        if on_iteration:
+            on_iteration(0, sol)
+        return IDPResult([sol])
+    finally:
+        if token is not None:
+            STAGE_PROGRESS.reset(token)
 
 
 def case_problem(sc: Scenario, bus: SeriesBus, cc: CaseCycle, soc0: float | None = None,
