@@ -26,6 +26,9 @@ help:
 	@echo "make reproduce  every chapter-6 study (resumed) and the report beside the thesis -> results/report/ (long)"
 	@echo "make reproduce-quick  the same on coarse grids (minutes) -> results/quick/report/"
 
+# Each study target owns its results folder: --force replaces a folder of an older version of
+# the scenario atomically (an unchanged scenario resumes; docs/reliability.md).
+
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
@@ -37,7 +40,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 setup: $(STAMP)
 
 run: $(STAMP)
-	$(HEVDP) run configs/reference.yaml
+	$(HEVDP) run configs/reference.yaml --force
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
@@ -63,44 +66,44 @@ convergence: $(STAMP)
 	$(HEVDP) table convergence configs/reference.yaml
 
 periodic: $(STAMP)
-	$(HEVDP) run configs/periodic.yaml
+	$(HEVDP) run configs/periodic.yaml --force
 
 # Tables 6.9-6.14 (+ Appendix C) and Figs. 6.20-6.23; an interrupted run resumes where it stopped
 cost: $(STAMP)
-	$(HEVDP) run configs/cost_optimal.yaml --out results/cost_optimal
+	$(HEVDP) run configs/cost_optimal.yaml --out results/cost_optimal --force
 	@$(MAKE) --no-print-directory cost-tables
 
 # minimum EGU power over battery capacity (thesis 6.2, Fig. 6.5/6.6, Pareto table)
 sizing: $(STAMP)
-	$(HEVDP) run configs/sizing_sources.yaml --out results/sizing_sources
+	$(HEVDP) run configs/sizing_sources.yaml --out results/sizing_sources --force
 	@mkdir -p results/tables && cp results/sizing_sources/tables/*.md results/tables/
 
 # minimum S2 / S1 torques of the traction motors (thesis 6.3.2, Table 6.5, Fig. 6.13)
 sizing-motors: $(STAMP)
-	$(HEVDP) run configs/sizing_motors.yaml --out results/sizing_motors
-	$(HEVDP) run configs/sizing_motors_gears.yaml --out results/sizing_motors_gears
+	$(HEVDP) run configs/sizing_motors.yaml --out results/sizing_motors --force
+	$(HEVDP) run configs/sizing_motors_gears.yaml --out results/sizing_motors_gears --force
 	@mkdir -p results/tables && cp results/sizing_motors/tables/*.md results/sizing_motors_gears/tables/second_gear.md results/tables/
 
 # motor sizes with the 51 F supercap (Table 6.7) and with the smallest supercap (Table 6.8)
 sizing-supercap: $(STAMP)
-	$(HEVDP) run configs/sizing_motors_supercap.yaml --out results/sizing_motors_supercap
-	$(HEVDP) run configs/sizing_motors_supercap_min.yaml --out results/sizing_motors_supercap_min
+	$(HEVDP) run configs/sizing_motors_supercap.yaml --out results/sizing_motors_supercap --force
+	$(HEVDP) run configs/sizing_motors_supercap_min.yaml --out results/sizing_motors_supercap_min --force
 	@mkdir -p results/tables && cp results/sizing_motors_supercap/tables/table_6_5.md results/tables/table_6_7.md \
 	  && cp results/sizing_motors_supercap_min/tables/table_6_5.md results/tables/table_6_8.md
 
 # SOC x battery temperature, cooling power as a second control (Table 6.15, Fig. 6.27)
 thermal: $(STAMP)
-	$(HEVDP) run configs/thermal.yaml --out results/thermal
+	$(HEVDP) run configs/thermal.yaml --out results/thermal --force
 	@mkdir -p results/tables && cp results/thermal/tables/*.md results/tables/
 
 # SOC x engine state of Table 6.16, minimum idle time swept (Figs. 6.29, 6.30, table)
 start-stop: $(STAMP)
-	$(HEVDP) run configs/start_stop.yaml --out results/start_stop
+	$(HEVDP) run configs/start_stop.yaml --out results/start_stop --force
 	@mkdir -p results/tables && cp results/start_stop/tables/*.md results/tables/
 
 # thermostat, power follower, ECMS, A-ECMS against the DP optimum (thesis ch. 3, docs/causal.md)
 causal: $(STAMP)
-	$(HEVDP) run configs/causal.yaml --out results/causal
+	$(HEVDP) run configs/causal.yaml --out results/causal --force
 	@mkdir -p results/tables && cp results/causal/tables/causal.md results/tables/
 
 cost-tables:

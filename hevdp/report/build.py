@@ -49,7 +49,7 @@ class StudyRun:
 
 def _run_entry(run: StudyRun, quick_cycles: list[str] | None, progress, jobs: int | None) -> None:
     from ..config.loader import load_scenario
-    from ..studies import registry, table62
+    from ..studies import table62
     e = run.entry
     t0 = time.perf_counter()
     try:
@@ -75,8 +75,9 @@ def _run_entry(run: StudyRun, quick_cycles: list[str] | None, progress, jobs: in
                 run.warnings.append("reused: table_6_2.parquet of the same scenario")
             else:
                 table62.run(ls, run.out, only, progress)
-        else:
-            registry.run_study(ls, run.out, only, progress, warn, jobs=jobs)
+        else:  # through the API: the output-folder rule holds (the report owns its folders)
+            from ..api import run as run_scenario
+            run_scenario(ls, run.out, cycles=only, jobs=jobs, progress=progress, warn=warn, force=True)
         run.status = "ok"
     except InputError as exc:   # infeasible case, missing cycle, bad config: the report says so
         run.status, run.reason = "failed", str(exc).splitlines()[0]
