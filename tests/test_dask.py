@@ -11,7 +11,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -30,6 +29,8 @@ from hevdp.studies.executors import DaskExecutor, _numba_threads, executor_from_
 from hevdp.studies.reference import run_reference
 from hevdp.studies.sweep_status import status
 
+from conftest import braunschweig_head
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -43,9 +44,7 @@ def timing(column: str) -> bool:
 def scenario(tmp_path_factory) -> Path:
     """6 coarse cases on the first 120 s of Braunschweig; the two 5 Ah cases are infeasible."""
     tmp = tmp_path_factory.mktemp("dask")
-    d = np.loadtxt(ROOT / "cycles" / "braunschweig.csv", delimiter=",", skiprows=1)[:121]
-    cyc = tmp / "bs120.csv"
-    np.savetxt(cyc, d, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
+    cyc = braunschweig_head(120, tmp)
     sc = {
         "name": "dask_sweep",
         "vehicle": {"base": str(ROOT / "configs" / "vehicles" / "series_bus.yaml")},

@@ -14,14 +14,14 @@ from hevdp.errors import InfeasibleError
 from hevdp.studies.reference import run_reference
 from hevdp.studies.sweep import expand
 
+from conftest import braunschweig_head
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture()
 def sweep_scenario(tmp_path) -> Path:
-    d = np.loadtxt(ROOT / "cycles" / "braunschweig.csv", delimiter=",", skiprows=1)[:121]
-    cyc = tmp_path / "bs120.csv"
-    np.savetxt(cyc, d, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
+    cyc = braunschweig_head(120, tmp_path)
     sc = {
         "name": "small_sweep",
         "vehicle": {"base": str(ROOT / "configs" / "vehicles" / "series_bus.yaml")},
