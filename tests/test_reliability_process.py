@@ -354,3 +354,27 @@ def test_current_grid_too_fine_refused_before_allocation(tmp_path):
     assert re.search(r"the SOC increments \(1740 stages x 6,000,001 battery currents\) needs about 77\.8 GiB of "
                      r"memory, but [0-9.]+ [GMT]iB is available: raise solver.current_step_A", r.stderr), r.stderr
     assert "MemoryError" not in r.stderr and "Traceback" not in r.stderr
+
+
+# --- 12. numpy RuntimeWarnings -------------------------------------------------------------
+
+def test_no_runtime_warning_reaches_the_terminal(tmp_path, short_cycle):
+    """numpy's RuntimeWarnings (shown once per place by default) must not reach the terminal:
+    not in a valid run, and not from the hostile inputs that used to compute with inf/NaN (an
+    infinite pack mass ran with NaN wheel power and exit 0; a 1e308 km/h trace overflowed the
+    road load): those are refused with exit 2 before any arithmetic."""
+    fast = tmp_path / "fast.csv"
+    fast.write_text("time_s,speed_kmh\n0,0\n1,1e308\n2,0\n")
+    runs = {
+        "valid": ("run", "configs/reference.yaml", "--out", str(tmp_path / "a"), "--quiet",
+                  "--set", f"cycle.name={short_cycle}", *COARSE),
+        "infinite mass": ("run", "configs/reference.yaml", "--out", str(tmp_path / "b"), "--quiet",
+                          "--set", f"cycle.name={short_cycle}", *COARSE, "--set", "vehicle.battery.mass_kg_ref=.inf"),
+        "1e308 km/h": ("cycles", "info", str(fast)),
+    }
+    codes = {}
+    for what, args in runs.items():
+        r = hevdp(*args, timeout=300)
+        assert "Warning" not in r.stderr and "Traceback" not in r.stderr, (what, r.stderr)
+        codes[what] = r.returncode
+    assert codes == {"valid": 0, "infinite mass": 2, "1e308 km/h": 2}
