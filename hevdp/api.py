@@ -24,7 +24,7 @@ import pandas as pd
 from .config.loader import LoadedScenario, load_scenario_data
 from .config.loader import load_scenario as _load_file
 from .config.schema import Scenario
-from .errors import ConfigError
+from .errors import ConfigError, InputError, Interrupted
 
 Progress = Callable[[str, float], None]   # (message, fraction of the study done)
 Overrides = Mapping[str, Any] | Sequence[str] | None
@@ -165,7 +165,10 @@ def run(scenario, out: str | Path | None = None, *, cycles: Sequence[str] | None
     warn = warn or _warn
     if out is not None:
         with prepare_output(Path(out), ls.scenario, ls.to_yaml(), force, ls.path) as work:
-            registry.run_study(ls, work, list(cycles) if cycles else None, progress, warn, jobs=jobs)
+            try:
+                registry.run_study(ls, work, list(cycles) if cycles else None, progress, warn, jobs=jobs)
+            except KeyboardInterrupt:  # before the cases' loop or after it (figures, tables)
+                raise _interrupted(work) from None
         return load_results(out)
     sc = ls.scenario.model_copy(update={"output": ls.scenario.output.model_copy(update={"plots": False})})
     ls = dataclasses.replace(ls, scenario=sc)
@@ -173,6 +176,18 @@ def run(scenario, out: str | Path | None = None, *, cycles: Sequence[str] | None
         registry.run_study(ls, Path(tmp), list(cycles) if cycles else None, progress, warn, jobs=jobs)
         res = load_results(tmp)
         return dataclasses.replace(res, trajectories=dict(res.trajectories), path=None)
+
+
+def _interrupted(folder: Path) -> Interrupted:
+    """An interrupt outside the cases' loop, with the cases of the folder's last sweep that are
+    finished and on disk (``hevdp status``)."""
+    from .studies.sweep_status import status
+
+    try:
+        st = status(folder)
+    except InputError:  # no case had started
+        return Interrupted(0, None)
+    return Interrupted(len(st.done), st.total)
 
 
 # --------------------------------------------------------------------------- one case

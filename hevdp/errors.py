@@ -40,7 +40,8 @@ class Interrupted(Exception):
 
     exit_code = 130
 
-    def __init__(self, kept: int, total: int):
-        super().__init__(f"interrupted; {kept} of {total} cases kept")
+    def __init__(self, kept: int, total: int | None):
+        super().__init__(f"interrupted; {kept} of {total} cases kept" if total is not None else
+                         "interrupted before any case started; nothing was written")
         self.kept = kept
         self.total = total

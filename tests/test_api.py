@@ -114,3 +114,18 @@ def test_example_script_runs(tmp_path, capsys, monkeypatch):
     text = capsys.readouterr().out
     assert "manhattan:" in text and "IDP pass 2/2" in text
     assert not os.listdir(tmp_path)   # it wrote nothing outside its temporary folder
+
+
+def test_interrupt_outside_the_cases_loop(scenario, tmp_path, monkeypatch):
+    """Ctrl-C before any case started (or after the cases, while figures are drawn) is still an
+    ``Interrupted`` with what is on disk, and a new folder is left as it was found."""
+    from hevdp.errors import Interrupted
+    from hevdp.studies import registry
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(registry, "run_study", interrupted)
+    with pytest.raises(Interrupted, match="before any case started; nothing was written"):
+        hevdp.run(scenario, tmp_path / "new")
+    assert not (tmp_path / "new").exists()

@@ -267,9 +267,11 @@ def test_single_long_case_stops_within_2_s(tmp_path):
     blocks of stages, not at the end of the pass."""
     out = tmp_path / "out"
     proc = _start(["run", "configs/reference.yaml", "--out", str(out), "--quiet", "--cycle", "braunschweig",
-                   "--set", "solver.method=dp", "--set", "solver.soc_step=0.0005", "--set", "solver.current_step_A=0.5"],
+                   "--set", "solver.method=dp", "--set", "solver.soc_step=0.00025", "--set", "solver.current_step_A=0.25"],
                   tmp_path)
-    err, elapsed = _interrupt(proc, lambda: _cpu_s(proc.pid) > 6)  # imports and kernel load done: solving
+    # the case has started (its sweep manifest is written) and the kernels are loaded: solving
+    # (a pass of this grid takes 10-20 s idle, several times longer than the 6 s of CPU)
+    err, elapsed = _interrupt(proc, lambda: (out / "sweep.json").is_file() and _cpu_s(proc.pid) > 6)
     assert proc.returncode == 130, err
     assert "interrupted; 0 of 1 cases kept" in err and "Traceback" not in err
     assert elapsed < 2.5, elapsed
