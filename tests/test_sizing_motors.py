@@ -73,3 +73,17 @@ def test_second_gear_never_needs_a_larger_motor(short_scenario):
     assert res is not None and res.gear is not None and set(np.unique(res.gear)) <= {0, 1}
     assert res.cycle.demand.motor_speed_rpm.max() <= 10000.0 + 1e-6
     assert float(np.max(res.signals.soc)) <= 1.0 and abs(res.signals.soc[-1] - 0.85) <= 2e-5
+
+
+def test_table_says_when_no_s1_size_was_found():
+    """An S1 search without a solution (m_cont_Nm NaN) reads as words in the table, never 'nan'."""
+    import pandas as pd
+
+    from hevdp.studies.sizing_motors import NO_S1, table_6_5
+
+    row = {"cycle": "braunschweig", "storage": "supercap", "capacitance_F": 18.8, "storage_mass_kg": 141.0,
+           "voltage_dependent": False, "gear2_factor": 1.0, "m_max_Nm": 581.9, "m_cont_Nm": float("nan"),
+           "storage_resistance_ohm": 0.0665, "i_rms_A": 184.1, "p_loss_storage_W": 2256.0, "soc_min": 0.5,
+           "soc_max": 1.0, "winding_max_C": 75.8, "fuel_L": 5.678}
+    text = table_6_5(pd.DataFrame([row, row | {"voltage_dependent": True, "m_cont_Nm": 397.9}]))
+    assert "nan" not in text.lower() and f"| {NO_S1} |" in text and "| 397.9 |" in text

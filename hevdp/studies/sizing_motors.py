@@ -250,6 +250,15 @@ def motors_case(case: Case, base_dir: Path):
     return row, traj
 
 
+NO_S1 = "none ≤ M_max"   # the S1 search found no continuous torque up to M_max (see _m_cont)
+
+
+def _m_cont(v: float) -> str:
+    """An S1 size for a table: NaN means that even M_cont = M_max gives no feasible operation
+    within the winding-temperature limit, said in words, never 'nan'."""
+    return NO_S1 if v != v else f"{v:.1f}"
+
+
 def table_6_5(summary: pd.DataFrame) -> str:
     lines = ["# Tables 6.5 / 6.7 / 6.8: motor sizes per storage (S2: minimum M_max; S1: minimum M_cont)", "",
              "| cycle | storage | C (F) | storage mass (kg) | voltage dependence | gear2 factor | M_max (Nm) | M_cont (Nm) | "
@@ -259,9 +268,12 @@ def table_6_5(summary: pd.DataFrame) -> str:
         cap = "" if r["capacitance_F"] is None or r["capacitance_F"] != r["capacitance_F"] else f"{r['capacitance_F']:.1f}"
         lines.append(f"| {r['cycle']} | {r['storage']} | {cap} | {r['storage_mass_kg']:.0f} | "
                      f"{'considered' if r['voltage_dependent'] else 'neglected'} | {r['gear2_factor']:g} | "
-                     f"{r['m_max_Nm']:.1f} | {r['m_cont_Nm']:.1f} | {r['storage_resistance_ohm']:.4f} | "
+                     f"{r['m_max_Nm']:.1f} | {_m_cont(r['m_cont_Nm'])} | {r['storage_resistance_ohm']:.4f} | "
                      f"{r['i_rms_A']:.1f} | {r['p_loss_storage_W']:.0f} | {r['soc_min']:.3f}-{r['soc_max']:.3f} | "
                      f"{r['winding_max_C']:.1f} | {r['fuel_L']:.3f} |")
+    if summary["m_cont_Nm"].isna().any():
+        lines += ["", f"M_cont \"{NO_S1}\": even M_cont = M_max gives no feasible operation within the "
+                      "winding-temperature limit on that cycle (the S1 search of thesis 6.3.2 has no solution there)."]
     lines += ["", "Thesis values of Tables 6.5, 6.7 and 6.8 are withheld."]
     return "\n".join(lines) + "\n"
 
@@ -278,7 +290,7 @@ def gear_table(summary: pd.DataFrame) -> str:
     for cyc, g in summary.sort_values(["cycle", "gear2_factor"]).groupby("cycle"):
         for _, r in g.iterrows():
             lines.append(f"| {cyc} | {r['gear2_factor']:g} | {r['m_max_Nm']:.1f} | {r.get('m_max_envelope_Nm', float('nan')):.1f} | "
-                         f"{r['m_cont_Nm']:.1f} | {r['fuel_L']:.3f} | {r.get('gear2_share', 0.0):.2f} |")
+                         f"{_m_cont(r['m_cont_Nm'])} | {r['fuel_L']:.3f} | {r.get('gear2_share', 0.0):.2f} |")
         best.append(f"| {cyc} | {g.loc[g['m_max_Nm'].idxmin(), 'gear2_factor']:g} | "
                     f"{g.loc[g['m_cont_Nm'].idxmin(), 'gear2_factor']:g} | {g.loc[g['fuel_L'].idxmin(), 'gear2_factor']:g} |")
     lines += ["", "| cycle | factor of least M_max | of least M_cont | of least fuel |", "|---|---|---|---|", *best]
