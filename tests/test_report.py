@@ -10,7 +10,7 @@ import pytest
 from hevdp.report import values as tv
 
 ROOT = Path(__file__).resolve().parents[1]
-THESIS = Path("/work/shared/thesis/thesis.md")
+THESIS = ROOT.parent / "shared" / "thesis" / "thesis.md"  # the shared folder beside the checkout
 CHAPTER6 = ["6.1", "6.2", *[f"6.{k}" for k in range(5, 16)], *[f"C.{k}" for k in range(1, 7)]]
 
 

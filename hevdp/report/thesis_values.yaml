@@ -1,5 +1,5 @@
 # Reference values of the thesis's chapter 6 tables and Appendix C, read by hand from the
-# project's copy of the thesis (/work/shared/thesis/thesis.md). Each table lists its rows as
+# project's copy of the thesis (`../shared/thesis/thesis.md` beside the checkout). Each table lists its rows as
 # records: key fields (cycle, beta, capacity_Ah, ...) and the printed values. A value the
 # project's copy withholds is the string "withheld" (a whole row or table may be withheld):
 # those values are targets to compute, never to guess or tune toward.
