@@ -110,8 +110,7 @@ def _passes_long(traj: pd.DataFrame) -> pd.DataFrame:
 
 def load_results(folder: str | Path) -> Results:
     """Read a finished output folder (``hevdp run``'s or ``hevdp.run``'s) back into memory."""
-    import yaml
-
+    from .config.loader import load_yaml_text
     from .io.parquet import read_metadata
 
     folder = Path(folder)
@@ -119,7 +118,8 @@ def load_results(folder: str | Path) -> Results:
     if not summary_path.is_file():
         raise ConfigError(f"{folder}: no summary.parquet (not a finished hevdp output folder)")
     meta = read_metadata(summary_path)
-    scenario = Scenario.model_validate(yaml.safe_load(meta["scenario"]))
+    # the loader's limited parser: a folder may come from elsewhere (alias bombs, duplicate keys)
+    scenario = Scenario.model_validate(load_yaml_text(meta["scenario"], f"{summary_path}: hevdp.scenario"))
     summary = pd.read_parquet(summary_path)
     paths = {}
     for cid in summary["case_id"] if "case_id" in summary.columns else []:
