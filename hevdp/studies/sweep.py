@@ -86,6 +86,14 @@ def case_key(sc: Scenario) -> dict:
 
 
 def _file_digest(path: Path) -> str:
+    """sha256 prefix of a file; memoised on its size and mtime, since every case of a sweep
+    digests the same cycle and map tables."""
+    st = Path(path).stat()
+    return _digest_of(str(Path(path).resolve()), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _digest_of(path: str, mtime_ns: int, size: int) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
