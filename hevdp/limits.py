@@ -25,6 +25,14 @@ class SizeError(InputError):
     """A problem too large for this machine or a sweep too large to expand (exit code 2)."""
 
 
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask where the platform has one),
+    which sweep workers x numba threads must not exceed."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0)) or 1
+    return os.cpu_count() or 1
+
+
 def fmt_bytes(n: float) -> str:
     for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
         if abs(n) < 1024 or unit == "TiB":

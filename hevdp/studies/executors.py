@@ -112,8 +112,8 @@ def _numba_threads() -> int:
         if not env.isdigit() or int(env) < 1:
             raise InputError(f"HEVDP_NUMBA_THREADS on worker {get_worker().address}: {env!r} is not a positive integer")
         return int(env)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, cores // _threads_on_host(get_worker()))
+    from ..limits import available_cores
+    return max(1, available_cores() // _threads_on_host(get_worker()))
 
 
 def dask_case(fn, case, base_dir: str):
@@ -178,7 +178,8 @@ class DaskExecutor:
             if self.scheduler:
                 self._client = Client(self.scheduler, timeout="20s")
             else:
-                n = max(1, min(self.workers or os.cpu_count() or 1, n_cases))
+                from ..limits import available_cores
+                n = max(1, min(self.workers or available_cores(), n_cases))
                 self._cluster = LocalCluster(n_workers=n, threads_per_worker=self.threads_per_worker,
                                              processes=True, dashboard_address=None,
                                              silence_logs=logging.CRITICAL)

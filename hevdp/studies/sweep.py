@@ -351,8 +351,10 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     if skipped:
         warn(f"{skipped} of {len(cases)} cases already done with the same configuration: skipped")
     sweep_status.write_manifest(out, cases)  # for `hevdp status`
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(todo) or 1))
-    threads = max(1, (os.cpu_count() or 1) // jobs)
+    from ..limits import available_cores
+    cores = available_cores()
+    jobs = max(1, min(jobs or cores, len(todo) or 1))
+    threads = max(1, cores // jobs)
     failures: list[tuple[Case, str]] = []
     by_id = {c.case_id: c for c in todo}
     done = skipped
