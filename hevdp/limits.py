@@ -26,11 +26,42 @@ class SizeError(InputError):
 
 
 def available_cores() -> int:
-    """The CPU cores this process may run on (its affinity mask where the platform has one),
-    which sweep workers x numba threads must not exceed."""
+    """The CPU cores this process may run on, which sweep workers x numba threads must not
+    exceed: its affinity mask where the platform has one, bounded by the CPU quota of its
+    cgroup (v2 ``cpu.max``, v1 ``cpu.cfs_quota_us``; a container or batch slot), rounded up."""
     if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0)) or 1
-    return os.cpu_count() or 1
+        n = len(os.sched_getaffinity(0)) or 1
+    else:
+        n = os.cpu_count() or 1
+    quota = cgroup_cpu_quota()
+    if quota is not None:
+        n = min(n, max(1, math.ceil(quota - 1e-9)))
+    return n
+
+
+def cgroup_cpu_quota(root: str = "/sys/fs/cgroup") -> float | None:
+    """CPUs the cgroup of this process may use per period (quota / period), None when
+    unlimited or unknown."""
+    try:
+        rel = "/"
+        for line in Path("/proc/self/cgroup").read_text().splitlines():
+            if line.startswith("0::"):
+                rel = line[3:].strip() or "/"
+        v2 = Path(root) / rel.lstrip("/") / "cpu.max"
+        if not v2.exists():
+            v2 = Path(root) / "cpu.max"
+        if v2.exists():
+            quota, _, period = v2.read_text().strip().partition(" ")
+            if quota == "max" or not quota.isdigit() or not period.strip().isdigit():
+                return None
+            return int(quota) / int(period)
+    except OSError:
+        pass
+    q = _read_int(f"{root}/cpu/cpu.cfs_quota_us") if Path(f"{root}/cpu/cpu.cfs_quota_us").exists() else None
+    p = _read_int(f"{root}/cpu/cpu.cfs_period_us") if Path(f"{root}/cpu/cpu.cfs_period_us").exists() else None
+    if q and p:   # -1 (unlimited) is not isdigit: None
+        return q / p
+    return None
 
 
 def fmt_bytes(n: float) -> str:

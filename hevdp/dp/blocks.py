@@ -7,6 +7,10 @@ two blocks Python's SIGINT handler runs and raises ``KeyboardInterrupt``. The bl
 adapts to the measured time per stage so that a block takes about ``BLOCK_S`` seconds: the
 extra calls cost well under 0.1 % of a pass, and the result is bit for bit that of one call
 (the kernel does the same stages in the same order).
+
+Before each block the numba thread count is set from the cores the other processes leave
+free (:func:`hevdp.threads.adapt`): on a busy machine spinning threads would otherwise wait for
+each other at every stage.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ from __future__ import annotations
 import time
 from contextvars import ContextVar
 from typing import Callable
+
+from .. import threads
 
 BLOCK_S = 0.25     # target wall time of one block of stages
 FIRST_BLOCK = 4    # stages of the first block (which may include the kernel's compilation)
@@ -33,6 +39,7 @@ def backward_in_blocks(n_stages: int, run: Callable[[int, int], tuple]) -> tuple
     bad = -1
     while k_hi > 0:
         k_lo = max(0, k_hi - size)
+        threads.adapt()
         t0 = time.perf_counter()
         *counts, bad = run(k_lo, k_hi)
         per_stage = (time.perf_counter() - t0) / (k_hi - k_lo)

@@ -218,10 +218,11 @@ CaseFn = Callable[[Case, Path], tuple[dict, "pd.DataFrame | None"]]
 
 
 def compute_case(fn: CaseFn, case: Case, base_dir: str, threads: int) -> tuple[dict, "pd.DataFrame | None"]:
-    """Run one case with ``threads`` numba threads, write nothing: (the study's row, trajectory)."""
-    import numba
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-    row, traj = fn(case, Path(base_dir))
+    """Run one case with at most ``threads`` numba threads (fewer while other processes take
+    cores, ``hevdp.threads``), write nothing: (the study's row, trajectory)."""
+    from ..threads import limit
+    with limit(threads):
+        row, traj = fn(case, Path(base_dir))
     check_finite(case, row, traj)  # NaN in a physical column is a failed case, never a success
     return row, traj
 

@@ -1,0 +1,188 @@
+"""How many threads the numba kernels use: the cores this process actually gets.
+
+Two things go wrong with numba's defaults (measured: ``docs/dev/threading-2026-12-16.md``):
+
+* numba starts one thread per CPU of the machine (``os.cpu_count()``), not per CPU this process
+  may use (its affinity mask, its cgroup's CPU quota: a container, a batch slot);
+* its OpenMP threads spin at the barrier that ends every parallel region (one per DP stage,
+  thousands per pass). When another process takes a core, one of the two threads is descheduled
+  while the other spins for it: the reference IDP took 16 s instead of 4.3 s beside one
+  CPU-bound process and 252 s beside three, where one thread takes 6.7 s and 10 s. No fixed
+  setting is good both idle and loaded (a passive wait policy costs 50 % idle).
+
+So the thread count is chosen while the engine runs. Between two blocks of stages (about
+0.25 s each, :mod:`hevdp.dp.blocks`) the engine calls :func:`adapt`, which estimates how many
+cores the *other* processes of the machine want, as the larger of two measures:
+
+* the CPU time they took since the last call (``/proc/stat``: busy time of all CPUs, the time the
+  hypervisor stole included, minus this process's own), which sees a competitor while we leave
+  it a core;
+* how many of their threads are runnable right now (``procs_running`` of ``/proc/stat`` minus
+  this process's running threads), which sees a competitor that our spinning threads starve.
+  A niced process counts like any other: beside a ``nice -n 19`` test run the default two
+  spinning threads took 61 s for the 4.3 s reference, since each of its short time slices
+  stops one thread while the other spins.
+
+and gives the kernels the cores left over:
+
+    threads = clamp(floor(cores - others + MARGIN), 1, budget)
+
+``cores`` is :func:`hevdp.limits.available_cores` (affinity and cgroup quota); ``budget`` is
+what this caller may use at most: all the cores for a single solve, ``cores // workers`` for a
+sweep worker (:func:`limit`), so workers x threads never exceed the cores. On a machine without
+``/proc/stat``, or with ``HEVDP_THREADS=fixed`` in the environment (to measure the difference),
+the thread count is the budget.
+
+The thread count never changes a result: the kernels' parallel loops write disjoint blocks of
+states (``tests/test_threads.py`` checks bit-identical costs at 1 and 2 threads).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from contextlib import contextmanager
+from contextvars import ContextVar
+
+from .limits import available_cores
+
+MARGIN = 0.3      # cores: another process must take more than 0.3 cores to cost us a thread
+WINDOW_S = 0.2    # shortest interval a CPU share is measured over (/proc/stat counts 10 ms ticks)
+STAT = "/proc/stat"
+
+_BUDGET: ContextVar[int | None] = ContextVar("hevdp_thread_budget", default=None)
+_LOCAL = threading.local()   # per calling thread: the last /proc/stat sample and the choice
+
+
+def launched() -> int:
+    """Threads numba's pool has (``NUMBA_NUM_THREADS``): the most :func:`numba.set_num_threads`
+    accepts."""
+    import numba
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+def budget() -> int:
+    """The most threads a kernel of this caller may use: the sweep's share if one is set, else
+    every core this process may run on (never more than numba's pool)."""
+    b = _BUDGET.get()
+    if b is None:
+        b = available_cores()
+    return max(1, min(b, launched()))
+
+
+@contextmanager
+def limit(n: int | None):
+    """Within the block, this caller's kernels use at most ``n`` threads (``None``: all the
+    available cores). A sweep worker runs its case under ``limit(cores // workers)``."""
+    token = _BUDGET.set(None if n is None else max(1, int(n)))
+    try:
+        yield
+    finally:
+        _BUDGET.reset(token)
+
+
+def _own_running() -> int:
+    """Threads of this process in state R (running or runnable) now."""
+    n = 0
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return 1
+    for tid in tasks:
+        try:
+            with open(f"/proc/self/task/{tid}/stat", "rb") as f:
+                text = f.read()
+        except OSError:
+            continue
+        # "pid (comm) S ...": the state follows the last ')' (comm may hold spaces or parens)
+        if text[text.rfind(b")") + 2:text.rfind(b")") + 3] == b"R":
+            n += 1
+    return max(n, 1)
+
+
+def _stat() -> tuple[float, int] | None:
+    """(busy CPU s of the machine, runnable threads now) from /proc/stat."""
+    try:
+        with open(STAT, "rb") as f:
+            text = f.read()
+    except OSError:
+        return None
+    lines = text.split(b"\n")
+    fields = lines[0].split()
+    if len(fields) < 9 or fields[0] != b"cpu":
+        return None
+    try:
+        user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[1:9])
+        running = next((int(ln.split()[1]) for ln in lines if ln.startswith(b"procs_running ")), 0)
+    except (ValueError, IndexError):
+        return None
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    return (user + nice + system + irq + softirq + steal) / tick, running
+
+
+def _sample() -> tuple[float, float, float, float] | None:
+    """(wall s, busy CPU s of the machine, own CPU s, other processes' runnable threads now).
+    The runnable count is the smaller of two readings: a thread of ours that changes state
+    between reading the machine's count and our own must not look like a competitor."""
+    first = _stat()
+    if first is None:
+        return None
+    busy, running = first
+    others = running - _own_running()
+    again = _stat()
+    if again is not None:
+        others = min(others, again[1] - _own_running())
+    return time.monotonic(), busy, time.process_time(), float(max(0, others)) if running else 0.0
+
+
+def cpu_share(prev, now) -> float:
+    """Cores the other processes kept busy between two samples (per second of wall time)."""
+    wall = now[0] - prev[0]
+    return max(0.0, (now[1] - prev[1] - (now[2] - prev[2])) / wall) if wall > 0 else 0.0
+
+
+def choose(cores: int, others: float, cap: int) -> int:
+    """Threads for ``cores`` available cores of which ``others`` are taken, at most ``cap``."""
+    return max(1, min(cap, int(cores - others + MARGIN)))
+
+
+def _fixed() -> bool:
+    mode = os.environ.get("HEVDP_THREADS", "adaptive")
+    if mode not in ("adaptive", "fixed"):
+        from .errors import InputError
+        raise InputError(f"HEVDP_THREADS={mode!r}: use 'adaptive' (the default) or 'fixed'")
+    return mode == "fixed"
+
+
+def adapt() -> int:
+    """Set the numba threads of the calling thread for the next block of stages from the CPU the
+    other processes took since the last call; returns the count set.
+
+    A count set from outside (``numba.set_num_threads(1)`` around a solve, as the serial-twin
+    tests do) is respected as an upper bound until it is changed again."""
+    import numba
+    fixed = _fixed()
+    cur = numba.get_num_threads()
+    if cur != getattr(_LOCAL, "threads", None):   # first call, or set by someone else
+        _LOCAL.cap = cur
+    cap = min(budget(), _LOCAL.cap)
+    n = cap
+    if cap > 1 and not fixed:
+        now = _sample()
+        if now is not None:
+            prev = getattr(_LOCAL, "sample", None)
+            if prev is None or now[0] - prev[0] >= WINDOW_S:
+                if prev is not None:
+                    _LOCAL.share = cpu_share(prev, now)
+                _LOCAL.sample = now
+            others = max(getattr(_LOCAL, "share", 0.0), now[3])
+            n = choose(available_cores(), others, cap)
+    numba.set_num_threads(n)   # a thread-local integer: cheap
+    _LOCAL.threads = n
+    return n
+
+
+def reset() -> None:
+    """Forget the last sample (the next :func:`adapt` uses the whole budget)."""
+    _LOCAL.__dict__.clear()
