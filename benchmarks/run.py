@@ -19,6 +19,13 @@ Cases (Braunschweig, reference scenario configs/reference.yaml, SOC 0.85 -> 0.85
            pass dSOC 1e-3, dI 0.5 A, soft terminal cost 1e4 (x_N - 0.85)^2 (--numpy-final free:
            free final state): times, rates, ratio, fuel difference
 
+Load (issue 21): every timed case also runs beside 1 and 2 competing CPU-bound processes that
+the benchmark starts and stops itself (``--load 1,2``, the default; ``--load none`` skips them);
+the slowdown against idle is reported with its target (2 cores: at most 2.5x beside one, fair
+share 2x; at most 4x beside two, fair share 3x). The IDP case also runs with
+``HEVDP_THREADS=fixed`` (numba's fixed thread count, the behaviour before hevdp.threads), idle and
+loaded, in the same run: the adaptive thread count must not be slower idle.
+
 Timings on shared virtual machines scatter by up to several times between identical runs;
 idp and the engine's full-grid pass are repeated (--repeat, default 3), best and median kept.
 
@@ -53,6 +60,9 @@ SOFT_WEIGHT = 1e4  # l per SOC^2: a final-SOC error of 1e-3 costs 0.01 l
 
 CASES = ("idp", "finest", "startup", "numpy", "thermal", "thermal_const", "startstop")
 SLOW = ("finest",)
+LOADED = ("idp", "finest", "thermal", "thermal_const", "startstop")   # timed cases run under load
+LOAD_TARGETS = {1: 2.5, 2: 4.0}   # slowdown against idle beside n CPU-bound processes (2 cores)
+IDLE_NOISE = 1.05                 # adaptive idle may be this much above fixed idle (timing noise)
 TARGETS = {"idp": "<= 10 s", "finest": "<= 600 s, < 4 GB", "startup": "< 2 s", "numpy": "-",
            "thermal": "<= 60 s", "thermal_const": "<= 60 s", "startstop": "<= 60 s"}
 
@@ -326,17 +336,50 @@ WORKERS = {
 
 
 # --------------------------------------------------------------------------- parent
-def spawn(name: str, args) -> dict:
+def spawn(name: str, args, env: dict | None = None) -> dict:
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", name, "--cycle", args.cycle,
            "--repeat", str(args.repeat), "--numpy-final", args.numpy_final]
     t = time.perf_counter()
-    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=None if env is None else {**os.environ, **env})
     outer = time.perf_counter() - t
     if p.returncode != 0:
         raise RuntimeError(f"worker {name} failed (exit {p.returncode}):\n{p.stderr[-3000:]}")
     res = json.loads(p.stdout.strip().splitlines()[-1])
     res["process_wall_s"] = outer
     return res
+
+
+class Burners:
+    """``n`` CPU-bound processes (a Python busy loop each) for the duration of a ``with`` block."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.procs: list[subprocess.Popen] = []
+
+    def __enter__(self):
+        self.procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(self.n)]
+        time.sleep(0.5)   # let them be scheduled before the worker starts
+        return self
+
+    def __exit__(self, *exc):
+        for p in self.procs:
+            p.kill()
+        for p in self.procs:
+            p.wait()
+
+
+def run_loaded(name: str, args, idle: dict, env: dict | None = None) -> dict:
+    """The case beside 1, 2, ... competing processes: wall time and slowdown against ``idle``."""
+    out = {}
+    for n in args.load:
+        print(f"[bench] {name} beside {n} CPU-bound process{'es' if n > 1 else ''}"
+              f"{' (threads fixed)' if env else ''} ...", flush=True)
+        with Burners(n):
+            r = spawn(name, args, env)
+        out[str(n)] = {"wall_s": r["wall_s"], "median_wall_s": r.get("median_wall_s", r["wall_s"]),
+                       "walls_s": r.get("walls_s", [r["wall_s"]]), "fuel_l": r["fuel_l"],
+                       "slowdown": r["wall_s"] / idle["wall_s"]}
+    return out
 
 
 def case_startup(args) -> dict:
@@ -439,6 +482,56 @@ def table(results: dict) -> str:
     return out
 
 
+def load_table(results: dict) -> str:
+    """Idle and loaded wall times per case with the slowdown targets."""
+    loads = sorted({int(n) for r in results.values() for n in r.get("load", {})})
+    if not loads:
+        return ""
+    head = ["case", "idle s"] + [f"beside {n}: s (x idle, target)" for n in loads] + ["result"]
+    rows = [head]
+
+    def row(label, idle, load, extra_ok=True):
+        cells, good = [label, f"{idle['wall_s']:.2f}"], extra_ok
+        for n in loads:
+            r = load.get(str(n))
+            if r is None:
+                cells.append("-")
+                continue
+            t = LOAD_TARGETS.get(n)
+            cells.append(f"{r['wall_s']:.2f} ({r['slowdown']:.2f}x, <= {t:g}x)" if t else f"{r['wall_s']:.2f} ({r['slowdown']:.2f}x)")
+            good = good and (t is None or r["slowdown"] <= t)
+        cells.append("PASS" if good else "FAIL")
+        rows.append(cells)
+
+    for key in LOADED:
+        r = results.get(key)
+        if r and r.get("load"):
+            fixed = r.get("fixed")
+            idle_ok = fixed is None or r["wall_s"] <= IDLE_NOISE * fixed["wall_s"]
+            row(key, r, r["load"], idle_ok)
+            if fixed:
+                rows.append([f"{key}, threads fixed (before)", f"{fixed['wall_s']:.2f}"] +
+                            [f"{fixed['load'][str(n)]['wall_s']:.2f} ({fixed['load'][str(n)]['slowdown']:.2f}x)"
+                             if str(n) in fixed.get("load", {}) else "-" for n in loads] +
+                            [f"idle adaptive/fixed {r['wall_s'] / fixed['wall_s']:.2f}"])
+    w = [max(len(x[i]) for x in rows) for i in range(len(head))]
+    lines = ["  ".join(c.ljust(w[i]) for i, c in enumerate(x)) for x in rows]
+    lines.insert(1, "  ".join("-" * x for x in w))
+    return "\n".join(lines)
+
+
+def parse_loads(text: str) -> list[int]:
+    if text.strip().lower() in ("", "none", "0"):
+        return []
+    try:
+        loads = sorted({int(x) for x in text.split(",")})
+    except ValueError:
+        raise SystemExit(f"--load {text!r}: give a comma-separated list of process counts, e.g. 1,2, or none")
+    if any(n < 1 or n > 16 for n in loads):
+        raise SystemExit(f"--load {text!r}: process counts must be between 1 and 16")
+    return loads
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="skip the slow cases (finest grid)")
@@ -449,6 +542,9 @@ def main(argv=None) -> int:
                     help="idp and the engine's full-grid pass: timed repetitions, best reported (default 3)")
     ap.add_argument("--numpy-final", choices=("soft", "free"), default="soft",
                     help=f"final state of the numpy comparison: soft cost {SOFT_WEIGHT:g}*(x-0.85)^2 or free")
+    ap.add_argument("--load", default="1,2", type=parse_loads,
+                    help="also run each timed case beside this many CPU-bound processes (comma list; "
+                         "default 1,2; none: idle only)")
     ap.add_argument("--worker", choices=sorted(WORKERS), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
 
@@ -468,8 +564,18 @@ def main(argv=None) -> int:
             results[name] = case_numpy(args)
         else:
             results[name] = spawn(name, args)
+        if args.load and name in LOADED:
+            results[name]["load"] = run_loaded(name, args, results[name])
+            if name == "idp":   # the threading before hevdp.threads, in the same run
+                print("[bench] idp, threads fixed ...", flush=True)
+                fixed = spawn(name, args, {"HEVDP_THREADS": "fixed"})
+                fixed["load"] = run_loaded(name, args, fixed, {"HEVDP_THREADS": "fixed"})
+                results[name]["fixed"] = fixed
     print()
     print(table(results))
+    if args.load:
+        print()
+        print(load_table(results))
     for k, v in results.items():
         for sub in ([v] if k != "numpy" else [v["numba"], v["numpy"]]):
             if sub.get("engine_changed_during_run"):

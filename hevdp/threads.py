@@ -17,8 +17,9 @@ cores the *other* processes of the machine want, as the larger of two measures:
 * the CPU time they took since the last call (``/proc/stat``: busy time of all CPUs, the time the
   hypervisor stole included, minus this process's own), which sees a competitor while we leave
   it a core;
-* how many of their threads are runnable right now (``procs_running`` of ``/proc/stat`` minus
-  this process's running threads), which sees a competitor that our spinning threads starve.
+* how many of their threads are runnable (``procs_running`` of ``/proc/stat`` minus this
+  process's running threads, the smaller of this call's and the last call's count), which sees a
+  competitor that our spinning threads starve.
   A niced process counts like any other: beside a ``nice -n 19`` test run the default two
   spinning threads took 61 s for the 4.3 s reference, since each of its short time slices
   stops one thread while the other spins.
@@ -34,7 +35,8 @@ sweep worker (:func:`limit`), so workers x threads never exceed the cores. On a 
 the thread count is the budget.
 
 The thread count never changes a result: the kernels' parallel loops write disjoint blocks of
-states (``tests/test_threads.py`` checks bit-identical costs at 1 and 2 threads).
+states (``tests/test_threads.py`` switches between 1 and 2 threads at every block and checks that
+not a bit changes).
 """
 
 from __future__ import annotations
@@ -176,7 +178,11 @@ def adapt() -> int:
                 if prev is not None:
                     _LOCAL.share = cpu_share(prev, now)
                 _LOCAL.sample = now
-            others = max(getattr(_LOCAL, "share", 0.0), now[3])
+            # runnable competitors must be seen at two calls in a row: one of our own threads
+            # caught between two states, or a kernel thread's instant, must not cost a block
+            runnable = min(now[3], getattr(_LOCAL, "runnable", 0.0))
+            _LOCAL.runnable = now[3]
+            others = max(getattr(_LOCAL, "share", 0.0), runnable)
             n = choose(available_cores(), others, cap)
     numba.set_num_threads(n)   # a thread-local integer: cheap
     _LOCAL.threads = n

@@ -65,16 +65,19 @@ def test_adapt_drops_a_thread_while_others_are_busy_and_takes_it_back(tmp_path, 
             clock.update(wall=103.0, cpu=3.0)
             _fake_stat(stat, 4 * tick, nice_ticks=tick)
             assert threads.adapt() == 1
-            # one that our threads starve (little CPU share) is seen as runnable
+            # one that our threads starve (little CPU share) is seen as runnable, at two calls in a row
             clock.update(wall=104.0, cpu=4.0)
-            _fake_stat(stat, 5 * tick, running=2, nice_ticks=tick)
-            assert threads.adapt() == 1
+            _fake_stat(stat, 5 * tick, running=2)
+            assert threads.adapt() == 2         # once: perhaps an instant's kernel thread
             clock.update(wall=105.0, cpu=5.0)
-            _fake_stat(stat, 6 * tick, running=1, nice_ticks=tick)
+            _fake_stat(stat, 6 * tick, running=2)
+            assert threads.adapt() == 1
+            clock.update(wall=106.0, cpu=6.0)
+            _fake_stat(stat, 7 * tick, running=1)
             assert threads.adapt() == 2
             # a sample within WINDOW_S of the last keeps the last measured share
-            clock.update(wall=105.0 + threads.WINDOW_S / 2, cpu=5.0)
-            _fake_stat(stat, 6 * tick + 100, running=1, nice_ticks=tick)
+            clock.update(wall=106.0 + threads.WINDOW_S / 2, cpu=6.0)
+            _fake_stat(stat, 7 * tick + 100, running=1)
             assert threads.adapt() == 2
     finally:
         threads.reset()
@@ -149,3 +152,43 @@ def test_cgroup_quota_bounds_the_cores(tmp_path, monkeypatch):
     assert limits.available_cores() == 1        # half a CPU is still one core to run on
     monkeypatch.setattr(limits, "cgroup_cpu_quota", lambda: 1.2)
     assert limits.available_cores() == min(2, len(limits.os.sched_getaffinity(0)))
+
+
+@pytest.mark.skipif(not TWO, reason="needs two numba threads and two cores")
+def test_thread_count_changing_between_blocks_changes_no_bit(monkeypatch):
+    """The same solve with one thread throughout and with the count switching 1/2 at every
+    block of stages gives bit-identical cost-to-go, trajectory and cost."""
+    import numpy as np
+    import toymodels as toy
+    from hevdp.dp import blocks
+    from hevdp.dp.shift import StageGrids, solve
+
+    rng = np.random.default_rng(7)
+    N, n = 60, 700     # several parallel blocks of 256 states
+    controls = np.sort(np.concatenate([[0.0], rng.uniform(-1, 1, 12)]))
+    p = toy.build_toy_problem(rng.uniform(-1, 1, N), controls, x0=0.5, x_final=0.5, terminal_weight=3.0,
+                              rate=0.03, a=0.2, q=1.0, x_ref=0.4)
+    grids = StageGrids.full(0.0, 1.0, 1.0 / (n - 1), N)
+    monkeypatch.setattr(blocks, "BLOCK_S", 1e-9)      # one stage per block: many switches
+    old = numba.get_num_threads()
+    try:
+        with threads.limit(1):
+            ref = solve(p, grids)
+        chosen = []
+
+        def alternate(cores, others, cap):
+            chosen.append(1 + len(chosen) % 2)
+            return chosen[-1]
+        monkeypatch.setattr(threads, "choose", alternate)
+        monkeypatch.setattr(threads, "_sample", lambda: (0.0, 0.0, 0.0, 0.0))
+        threads.reset()
+        numba.set_num_threads(2)
+        threads._LOCAL.sample = (-1.0, 0.0, 0.0, 0.0)
+        alt = solve(p, grids)
+    finally:
+        threads.reset()
+        numba.set_num_threads(old)
+    assert len(chosen) > N // 2 and set(chosen) == {1, 2}   # the count did switch at every block
+    np.testing.assert_array_equal(alt.x, ref.x)
+    np.testing.assert_array_equal(alt.control_index, ref.control_index)
+    assert alt.cost == ref.cost
