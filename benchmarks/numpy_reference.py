@@ -61,7 +61,8 @@ def features(x: np.ndarray, P: np.ndarray, T: np.ndarray):
 
 
 def stage_cost(uoc, imin, imax, U, w, P, T) -> np.ndarray:
-    """Stage cost (n_states x n_controls), +inf where infeasible: ``series_dp.soc_cost``."""
+    """Stage cost (n_states x n_controls), +inf where infeasible: ``series_dp.soc_cost``, term
+    by term (``tests/test_numpy_reference.py`` compares the two on random points)."""
     u = U[None, :]
     pb = uoc[:, None] * u - P[sd.P_R] * (u * u)
     pg = np.maximum(w[0] - pb, 0.0)
@@ -70,8 +71,10 @@ def stage_cost(uoc, imin, imax, U, w, P, T) -> np.ndarray:
     j = int(P[sd.P_FUEL_OFF]) + m
     t0 = T[j]
     fr = t0 + (pos - m) * (T[j + 1] - t0)
+    fr = np.where(pg > 0.0, fr, P[sd.P_FUEL_ZERO])   # EGU at zero power: idling or off
     c = (fr + P[sd.P_BETA] * (u * u) * 1e-5) * P[sd.P_DT]
-    ok = (u >= imin[:, None]) & (u <= imax[:, None]) & (pb <= w[1]) & (pg <= P[sd.P_EGU_MAX])
+    ok = ((u >= imin[:, None]) & (u <= imax[:, None]) & (pb <= w[1] + P[sd.P_SURPLUS])
+          & (pg <= P[sd.P_EGU_MAX]))
     return np.where(ok, c, INF)
 
 
