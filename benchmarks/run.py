@@ -368,8 +368,11 @@ class Burners:
             p.wait()
 
 
-def run_loaded(name: str, args, idle: dict, env: dict | None = None) -> dict:
-    """The case beside 1, 2, ... competing processes: wall time and slowdown against ``idle``."""
+def run_loaded(name: str, args, idle: dict, env: dict | None = None, repeat: int | None = None) -> dict:
+    """The case beside 1, 2, ... competing processes: wall time and slowdown against ``idle``
+    (``repeat``: timed repetitions if not the command line's)."""
+    if repeat is not None:
+        args = argparse.Namespace(**{**vars(args), "repeat": repeat})
     out = {}
     for n in args.load:
         print(f"[bench] {name} beside {n} CPU-bound process{'es' if n > 1 else ''}"
@@ -569,7 +572,7 @@ def main(argv=None) -> int:
             if name == "idp":   # the threading before hevdp.threads, in the same run
                 print("[bench] idp, threads fixed ...", flush=True)
                 fixed = spawn(name, args, {"HEVDP_THREADS": "fixed"})
-                fixed["load"] = run_loaded(name, args, fixed, {"HEVDP_THREADS": "fixed"})
+                fixed["load"] = run_loaded(name, args, fixed, {"HEVDP_THREADS": "fixed"}, repeat=1)
                 results[name]["fixed"] = fixed
     print()
     print(table(results))
