@@ -192,3 +192,21 @@ def test_thread_count_changing_between_blocks_changes_no_bit(monkeypatch):
     np.testing.assert_array_equal(alt.x, ref.x)
     np.testing.assert_array_equal(alt.control_index, ref.control_index)
     assert alt.cost == ref.cost
+
+
+def _report_budget(case, base_dir):
+    return {"budget": threads.budget()}, None
+
+
+def test_a_sweep_case_runs_within_its_share_of_the_cores():
+    """compute_case (pool and Dask workers) caps the kernels at the worker's share."""
+    from types import SimpleNamespace
+
+    from hevdp.studies.sweep import compute_case
+
+    case = SimpleNamespace(label="test")
+    row, _ = compute_case(_report_budget, case, ".", 1)
+    assert row["budget"] == 1
+    row, _ = compute_case(_report_budget, case, ".", 64)
+    assert row["budget"] == min(limits.available_cores(), numba.config.NUMBA_NUM_THREADS)
+    assert threads.budget() == min(limits.available_cores(), numba.config.NUMBA_NUM_THREADS)   # restored
