@@ -234,10 +234,21 @@ def test_study_writes_summary_table_and_plots(tmp_path):
                         *[a for s in sets for a in ("--set", s)]], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     s = pd.read_parquet(out / "summary.parquet")
-    assert list(s.columns[:9]) == ["cycle", "strategy", "fuel_L", "fuel_corrected_L", "gap_to_optimum_pct",
-                                   "soc_final", "n_engine_starts", "runtime_s", "real_time_factor"]
+    # the sweep's layout: case id and swept parameters first, then the study's columns
+    assert s.columns[0] == "case_id"
+    assert [c for c in s.columns if not c.startswith(("case_id", "param."))][:9] == [
+        "cycle", "strategy", "fuel_L", "fuel_corrected_L", "gap_to_optimum_pct",
+        "soc_final", "n_engine_starts", "runtime_s", "real_time_factor"]
     assert list(s["strategy"]) == ["dp_optimum", "thermostat", "ecms_const", "aecms:bs120"]
     assert (s["real_time_factor"].iloc[1:] > 100).all()
     assert "| bs120 | thermostat |" in (out / "tables" / "causal.md").read_text()
     for f in ("soc_bs120.png", "s_bs120.png", "fuel_gap.png"):
         assert (out / "plots" / f).stat().st_size > 1000
+    traj = pd.read_parquet(out / "cases" / f"case={s['case_id'].iloc[0]}" / "part.parquet")
+    assert list(traj.columns[:2]) == ["cycle", "case_id"] and "soc_thermostat" in traj.columns
+    # run again: the finished case is reused (an interrupted run resumes), the results unchanged
+    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/causal.yaml", "--out", str(out),
+                        *[a for s in sets for a in ("--set", s)]], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "1 of 1 cases already done" in r.stderr + r.stdout
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "summary.parquet"), s)

@@ -17,6 +17,7 @@ stage 0) is reported beside it (``fuel_corrected_linear_L``).
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -24,17 +25,16 @@ import pandas as pd
 
 from ..causal import kernel as kn
 from ..causal import strategies as cs
-from ..config.loader import LoadedScenario, dump_yaml
+from ..config.loader import LoadedScenario
 from ..config.schema import Scenario
 from ..dp.shift import ShiftProblem, solve, solve_idp
 from ..errors import ConfigError, InfeasibleError
-from ..io.parquet import write_parquet
 from ..io.text import write_text_atomic
 from ..models.series import SeriesBus, evaluate
 from ..plots import causal as cplots
 from .common import CaseCycle, case_cycle, case_setup, resolve_cycles
 from .fuel_optimal import case_problem, run_solver, trajectory_frame
-from .sweep import expand, failures_error
+from .sweep import NAN_MEANS_UNDEFINED, Case, failures_error, run_sweep, trajectory_paths
 
 ENGINE_ON_W = 1e3  # EGU powers below this are the current grid's residue around 0 (as in the reference study)
 SUMMARY_COLUMNS = ["cycle", "strategy", "fuel_L", "fuel_corrected_L", "gap_to_optimum_pct", "soc_final",
@@ -193,6 +193,9 @@ def causal_case(sc: Scenario, base_dir: Path, train_cycles: list[str], progress=
                     {"train_cycle": src, "s_tuned": s0})
                 if a.s0 is not None:
                     break
+    # the equivalence factor s is not defined where a strategy has none (thermostat) or the
+    # DP's price of charge is undefined (an inactive stage)
+    traj.attrs[NAN_MEANS_UNDEFINED] = [c for c in traj.columns if c == "s_dp" or c.startswith("s_")]
     return rows, traj
 
 
@@ -245,56 +248,53 @@ def causal_tables(summary: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def causal_case_rows(case: Case, base_dir: Path, train: tuple[str, ...] = ()) -> tuple[list[dict], pd.DataFrame]:
+    """The sweep's case function: one row per strategy of the case, and its trajectory."""
+    return causal_case(case.scenario, Path(base_dir), list(train))
+
+
 def run_causal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: int | None = None) -> pd.DataFrame:
+    """Every case through ``run_sweep``: the cases run in parallel workers, a finished case is
+    written at once and an interrupted run resumes where it stopped (docs/reliability.md)."""
     sc = ls.scenario
     if sc.study.soc_final is None:
         raise ConfigError(f"{ls.path}: study.soc_final: the causal study needs a final SOC (the optimum's target)")
     out = Path(out)
-    names = resolve_cycles(sc, only, warn)
     train = sc.study.causal.aecms.train_cycles
     if train is not None and sc.study.causal.aecms.s0 is None:
-        found = resolve_cycles(sc.model_copy(update={"cycle": sc.cycle.model_copy(update={"name": list(train)}),
+        train = resolve_cycles(sc.model_copy(update={"cycle": sc.cycle.model_copy(update={"name": list(train)}),
                                                        "sweep": {}}), None, warn)
-        train = found
-    cases = expand(ls, only, names)
-    rows: list[dict] = []
-    failures = []
-    yaml_text = ls.to_yaml()
-    traces = {}
-    for i, case in enumerate(cases):
-        progress(f"case {i + 1}/{len(cases)} ({case.label})", i / len(cases))
-        try:
-            case_rows, traj = causal_case(case.scenario, ls.base_dir, train or [],
-                                          lambda m: progress(m, i / len(cases)))
-        except InfeasibleError as exc:
-            failures.append((case, str(exc)))
-            warn(f"case {case.case_id} ({case.label}) failed: {str(exc).splitlines()[0]}")
-            continue
-        for r in case_rows:
-            r.update({"case_id": case.case_id, **{f"param.{k}": v for k, v in case.assignments.items()}})
-        rows += case_rows
-        write_parquet(traj, out / "cases" / f"case={case.case_id}" / "part.parquet", dump_yaml(case.scenario),
-                      {"case_id": case.case_id, "assignments": case.assignments})
-        other = ", ".join(f"{k}={v}" for k, v in case.assignments.items() if k != "cycle.name")
-        traces[case_rows[0]["cycle"] + (f" ({other})" if other else "")] = traj
-        summary = _frame(rows)
-        write_parquet(summary, out / "summary.parquet", yaml_text)
-    summary = _frame(rows)
+    fn = partial(causal_case_rows, train=tuple(train or ()))
+    cases, summary, failures = run_sweep(ls, fn, out, only, jobs, progress, warn)
+    summary = _frame(summary)
     if not summary.empty:
         text = causal_tables(summary)
         write_text_atomic(out / "tables" / "causal.md", text)
         write_text_atomic(out / "answer.md", text)
         if sc.output.plots:
             labels = [r["strategy"] + _sweep_label(r) for _, r in summary.iterrows()]
-            cplots.causal_figures(summary.assign(label=labels), traces, out / "plots")
+            cplots.causal_figures(summary.assign(label=labels), _traces(cases, summary, out), out / "plots")
     progress("done", 1.0)
     if failures:
         raise failures_error(failures, len(cases))
     return summary
 
 
-def _frame(rows: list[dict]) -> pd.DataFrame:
-    df = pd.DataFrame(rows)
+def _traces(cases: list[Case], summary: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
+    """The finished cases' trajectories, keyed by cycle (and the sweep's other assignments)."""
+    traces = {}
+    done = set(summary["case_id"])
+    for case, path in zip(cases, trajectory_paths(out, cases).values()):
+        if case.case_id not in done or not path.exists():
+            continue
+        traj = pd.read_parquet(path)
+        other = ", ".join(f"{k}={v}" for k, v in case.assignments.items() if k != "cycle.name")
+        traces[str(traj["cycle"].iloc[0]) + (f" ({other})" if other else "")] = traj
+    return traces
+
+
+def _frame(df: pd.DataFrame) -> pd.DataFrame:
+    """The summary with its leading columns first."""
     if df.empty:
         return df
     rest = [c for c in df.columns if c not in SUMMARY_COLUMNS]

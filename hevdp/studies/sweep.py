@@ -198,23 +198,31 @@ def _done(out: Path, case: Case) -> bool:
 # Summary columns that are physical results whenever a row is feasible (other NaNs of a row can
 # mean "none", e.g. m_cont_Nm of a motor that fails S1 at any size).
 PHYSICAL_ROW = ("fuel_L", "fuel_L_per_100km", "soc_final", "cost_objective")
+# A trajectory's ``attrs[NAN_MEANS_UNDEFINED]`` lists columns where NaN means "not defined at
+# this time step" (e.g. the causal study's equivalence factor of a strategy that has none).
+NAN_MEANS_UNDEFINED = "nan_means_undefined"
 
 
-def check_finite(case: Case, row: dict, traj: "pd.DataFrame | None") -> None:
+def check_finite(case: Case, row: "dict | list[dict]", traj: "pd.DataFrame | None") -> None:
     """A result with NaN or inf in a physical column is an error, never a success: every
-    numeric column of the trajectory, and PHYSICAL_ROW of a feasible summary row."""
+    numeric column of the trajectory, and PHYSICAL_ROW of every feasible summary row."""
     bad = []
     if traj is not None:
         num = traj.select_dtypes("number")
-        bad += [f"{c} (trajectory)" for c in num.columns if not np.isfinite(num[c].to_numpy(dtype=float)).all()]
-    if row.get("feasible", True) is not False:
-        bad += [k for k in PHYSICAL_ROW if isinstance(row.get(k), float) and not math.isfinite(row[k])]
+        undefined = set(traj.attrs.get(NAN_MEANS_UNDEFINED, ()))   # NaN allowed there, inf never
+        bad += [f"{c} (trajectory)" for c in num.columns
+                if not (np.isfinite if c not in undefined else lambda a: ~np.isinf(a))(num[c].to_numpy(dtype=float)).all()]
+    for r in (row if isinstance(row, list) else [row]):
+        if r.get("feasible", True) is not False:
+            bad += [k for k in PHYSICAL_ROW if isinstance(r.get(k), float) and not math.isfinite(r[k]) and k not in bad]
     if bad:
         raise InputError(f"the result has NaN or infinite values in {', '.join(bad[:8])}: the inputs give no "
                          f"physical answer (check the values of this case: {case.label})")
 
 
-CaseFn = Callable[[Case, Path], tuple[dict, "pd.DataFrame | None"]]
+# A study's case function: (its summary row, or one row per variant of the case such as the
+# causal study's strategies; its trajectory or None).
+CaseFn = Callable[[Case, Path], tuple["dict | list[dict]", "pd.DataFrame | None"]]
 
 
 def compute_case(fn: CaseFn, case: Case, base_dir: str, threads: int) -> tuple[dict, "pd.DataFrame | None"]:
@@ -243,18 +251,20 @@ def case_error(exc: Exception) -> CaseFailure:
     return out
 
 
-def write_case(out: Path, case: Case, row: dict, traj: "pd.DataFrame | None") -> dict:
-    """Write a finished case's trajectory, then its row (atomic; the row marks it done);
-    returns the row as written (case id and parameters first). Used by every executor."""
-    row = {"case_id": case.case_id, **{f"param.{k}": v for k, v in case.assignments.items()}, **row}
+def write_case(out: Path, case: Case, row: "dict | list[dict]", traj: "pd.DataFrame | None") -> "dict | list[dict]":
+    """Write a finished case's trajectory, then its row or rows (atomic; the rows mark it done);
+    returns them as written (case id and parameters first). Used by every executor."""
+    head = {"case_id": case.case_id, **{f"param.{k}": v for k, v in case.assignments.items()}}
+    rows = [{**head, **r} for r in (row if isinstance(row, list) else [row])]
     yaml_text = dump_yaml(case.scenario)
     extra = {"fingerprint": case.fingerprint, "case_id": case.case_id, "assignments": case.assignments,
              "trajectory": traj is not None}
     if traj is not None:
-        traj = with_case_columns(traj, case.case_id, str(row.get("cycle", Path(case.scenario.cycle.names[0]).stem)))
+        cycle = str(rows[0].get("cycle", Path(case.scenario.cycle.names[0]).stem)) if rows else ""
+        traj = with_case_columns(traj, case.case_id, cycle)
         write_parquet(traj, Path(out) / "cases" / f"case={case.case_id}" / "part.parquet", yaml_text, extra)
-    write_parquet(pd.DataFrame([row]), Path(out) / "rows" / f"case={case.case_id}.parquet", yaml_text, extra)
-    return row
+    write_parquet(pd.DataFrame(rows), Path(out) / "rows" / f"case={case.case_id}.parquet", yaml_text, extra)
+    return rows if isinstance(row, list) else rows[0]
 
 
 def _run_one(fn: CaseFn, case: Case, base_dir: str, out: str, threads: int):
