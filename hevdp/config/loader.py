@@ -14,7 +14,7 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError
 from ..resources import bundled, bundled_config, reference_vehicle_path
-from .schema import Scenario, VehicleConfig
+from .schema import Scenario, VehicleConfig, vehicle_model
 
 
 @dataclass(frozen=True)
@@ -213,7 +213,7 @@ def _resolve_vehicle(raw: dict, scenario_path: Path) -> dict:
     if not base_path.is_file() and not Path(base).is_absolute() and bundled("configs", base).is_file():
         base_path = bundled("configs", base)
     base_data = _read_yaml(base_path, what=f"{scenario_path}: vehicle.base: ")
-    _validate(VehicleConfig, base_data, base_path, prefix="")
+    _validate(vehicle_model(base_data), base_data, base_path, prefix="")
     merged = deep_merge(base_data, {k: v for k, v in veh.items() if k != "base"})
     out = dict(raw)
     out["vehicle"] = merged
@@ -330,4 +330,5 @@ def default_vehicle_path() -> Path:
 
 def load_vehicle(path: str | Path | None = None) -> tuple[VehicleConfig, Path]:
     p = Path(path) if path else default_vehicle_path()
-    return _validate(VehicleConfig, _read_yaml(p), p), p.resolve().parent
+    data = _read_yaml(p)
+    return _validate(vehicle_model(data), data, p), p.resolve().parent

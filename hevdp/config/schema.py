@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import re
 from functools import lru_cache
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, Union
 
 import yaml
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 
 
 class _Strict(BaseModel):
@@ -126,9 +126,11 @@ def reference_vehicle_data() -> dict:
 
 
 class VehicleConfig(_Strict):
-    """A vehicle. Keys it does not give are the reference bus's (``reference_vehicle_data``):
-    the component sections carry no default values of their own."""
+    """A series-hybrid vehicle (``architecture: series``, the default). Keys it does not give
+    are the reference bus's (``reference_vehicle_data``): the component sections carry no
+    default values of their own."""
 
+    architecture: Literal["series"] = Field("series", description="vehicle architecture (docs/architectures.md)")
     name: str = Field(description="vehicle name")
     description: str = ""
     body: BodyConfig
@@ -150,6 +152,109 @@ class VehicleConfig(_Strict):
         from .loader import deep_merge
 
         return deep_merge(reference_vehicle_data(), data)
+
+
+# --------------------------------------------------------------------------- parallel hybrid
+class GearboxConfig(_Strict):
+    ratios: list[float] = Field(description="gear ratios i_g, first gear first (docs/architectures.md)")
+    final_drive_ratio: float = Field(gt=0, le=30, description="final drive (axle) ratio i_fd")
+    efficiency: float = Field(gt=0, le=1, description="efficiency of gearbox and final drive, both directions")
+    wheel_radius_m: float = Field(gt=0, le=2, description="r (Table 5.2), m")
+
+    @field_validator("ratios")
+    @classmethod
+    def _ratios(cls, v):
+        if not 1 <= len(v) <= 16 or any(not 0 < r <= 50 for r in v):
+            raise ValueError("needs 1 to 16 ratios, each in (0, 50]")
+        if any(a <= b for a, b in zip(v, v[1:])):
+            raise ValueError("ratios must decrease from first to last gear")
+        return v
+
+
+class EngineConfig(_Strict):
+    fuel_map: str = Field(description="fuel-rate map (speed_rpm, torque_Nm, fuel_g_per_s) at the source size")
+    max_torque_table: str = Field(description="full-load curve (speed_rpm, max_torque_Nm) at the source size")
+    max_power_kW: float | None = Field(gt=0, le=5000, description="engine size, the maps scaled by fc_trq_scale "
+                                                                 "(docs/maps.md, 5); null: the maps' own size, kW")
+    idle_speed_rpm: float = Field(gt=0, le=5000, description="lowest engine speed with the clutch closed, rpm")
+    max_speed_rpm: float = Field(gt=0, le=10000, description="highest engine speed, rpm")
+    fuel_density_kg_per_L: float = Field(gt=0.5, le=1.2, description="diesel density, kg/l")
+    fuel_lhv_MJ_per_kg: float = Field(gt=10, le=60, description="diesel lower heating value, MJ/kg")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.idle_speed_rpm >= self.max_speed_rpm:
+            raise ValueError("idle_speed_rpm must be < max_speed_rpm")
+        return self
+
+
+class MotorCouplingConfig(_Strict):
+    ratio: float = Field(gt=0, le=20, description="machine speed / gearbox input speed, -")
+    efficiency: float = Field(gt=0, le=1, description="efficiency of the reduction, both directions")
+
+
+@lru_cache(maxsize=1)
+def reference_parallel_data() -> dict:
+    """The packaged parallel-hybrid bus (``configs/vehicles/parallel_bus.yaml``)."""
+    from ..resources import bundled
+
+    path = bundled("configs", "vehicles", "parallel_bus.yaml")
+    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: the parallel vehicle file must be a mapping")
+    return data
+
+
+PARALLEL_SHARED = ("body", "motor", "power_electronics", "battery", "auxiliaries")
+
+
+class ParallelVehicleConfig(_Strict):
+    """A parallel-hybrid bus (``architecture: parallel``, docs/architectures.md). Keys it does
+    not give are the packaged parallel bus's, whose body, motor, power electronics, battery and
+    auxiliaries are in turn the reference series bus's (the same battery by construction)."""
+
+    architecture: Literal["parallel"] = Field(description="vehicle architecture (docs/architectures.md)")
+    name: str = Field(description="vehicle name")
+    description: str = ""
+    body: BodyConfig
+    gearbox: GearboxConfig
+    engine: EngineConfig
+    motor: MotorConfig
+    motor_coupling: MotorCouplingConfig
+    power_electronics: PowerElectronicsConfig
+    battery: BatteryConfig
+    auxiliaries: AuxiliariesConfig
+
+    @model_validator(mode="before")
+    @classmethod
+    def _on_parallel_bus(cls, data):
+        if not isinstance(data, dict):
+            return data
+        from .loader import deep_merge
+
+        ref = reference_vehicle_data()
+        shared = {k: ref[k] for k in PARALLEL_SHARED if k in ref}
+        egu = ref.get("egu", {})   # the same diesel fuel as the series bus's engine
+        shared["engine"] = {k: egu[k] for k in ("fuel_density_kg_per_L", "fuel_lhv_MJ_per_kg") if k in egu}
+        return deep_merge(deep_merge(shared, reference_parallel_data()), data)
+
+
+def _architecture(v) -> str:
+    if isinstance(v, dict):
+        return str(v.get("architecture", "series"))
+    return getattr(v, "architecture", "series")
+
+
+ARCHITECTURES = {"series": VehicleConfig, "parallel": ParallelVehicleConfig}
+
+AnyVehicleConfig = Annotated[Union[Annotated[VehicleConfig, Tag("series")],
+                                   Annotated[ParallelVehicleConfig, Tag("parallel")]],
+                             Discriminator(_architecture)]
+
+
+def vehicle_model(data) -> type[BaseModel]:
+    """The config class of a vehicle mapping by its ``architecture`` key (default series)."""
+    return ARCHITECTURES.get(_architecture(data), VehicleConfig)
 
 
 # --------------------------------------------------------------------------- scenario
@@ -442,7 +547,9 @@ NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$"
 class Scenario(_Strict):
     name: str = Field(..., max_length=100, description="scenario name (output folder name)")
     description: str = ""
-    vehicle: VehicleConfig = Field(default_factory=lambda: VehicleConfig(), description="the vehicle; keys not given are the reference bus's")
+    vehicle: AnyVehicleConfig = Field(default_factory=lambda: VehicleConfig(),
+                                      description="the vehicle (architecture series or parallel); keys not given "
+                                                  "are the reference bus's")
     cycle: CycleConfig = CycleConfig()
     objective: ObjectiveConfig = ObjectiveConfig()
     solver: SolverConfig = SolverConfig()

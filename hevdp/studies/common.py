@@ -19,25 +19,20 @@ from ..models.tables import read_curve, resolve_table
 from ..models.vehicle import Body, Drivetrain, stage_kinematics, wheel_power_W
 
 
-def build_bus(v: VehicleConfig, base_dir: Path | None = None) -> SeriesBus:
-    """Component models of a vehicle configuration (config units -> SI)."""
-    m = v.motor
-    loss_map = LossMap.from_csv(resolve_table(m.loss_map, base_dir), m.loss_map_continuous_torque_Nm, m.corner_speed_rpm)
-    motor = TractionMotor(
-        loss_map=loss_map, count=m.count, continuous_torque_Nm=m.continuous_torque_Nm,
-        max_torque_Nm=m.max_torque_Nm, corner_speed_rpm=m.corner_speed_rpm,
-        max_speed_rpm=m.max_speed_rpm, voltage_drop_share=m.voltage_drop_share,
-    )
+def build_bus(v, base_dir: Path | None = None):
+    """Component models of a vehicle configuration of any architecture (``hevdp.vehicles``)."""
+    from ..vehicles import architecture_of
+
+    return architecture_of(v).build(v, base_dir)
+
+
+def build_series_bus(v: VehicleConfig, base_dir: Path | None = None) -> SeriesBus:
+    """Component models of a series vehicle configuration (config units -> SI)."""
+    motor = motor_from_config(v.motor, base_dir)
     pf, pe_eta = read_curve(resolve_table(v.power_electronics.efficiency_table, base_dir), "power_fraction", "efficiency")
     pe = PowerElectronics(pf, pe_eta, v.power_electronics.max_power_kW * 1e3)
     b = v.battery
-    soc, ocv = read_curve(resolve_table(b.ocv_table, base_dir), "soc", "ocv_V")
-    battery = Battery(
-        ocv_soc=soc, ocv_cell_V=ocv, capacity_Ah=b.capacity_Ah, cells_in_series=b.cells_in_series,
-        resistance_ohm_ref=b.resistance_ohm_ref, reference_capacity_Ah=b.reference_capacity_Ah,
-        max_discharge_C=b.max_discharge_C, max_charge_C=b.max_charge_C, voltage_min_V=b.voltage_min_V,
-        voltage_max_V=b.voltage_max_V, mass_kg_ref=b.mass_kg_ref, specific_heat_J_per_kgK=b.specific_heat_J_per_kgK,
-    )
+    battery = battery_from_config(b, base_dir)
     e = v.egu
     ef, eeta = read_curve(resolve_table(e.efficiency_table, base_dir), "power_fraction", "efficiency")
     egu = EngineGeneratorUnit(
@@ -58,6 +53,27 @@ def build_bus(v: VehicleConfig, base_dir: Path | None = None) -> SeriesBus:
         aux_power_W=v.auxiliaries.power_kW * 1e3,
         mass_ref_capacity_Ah=v.mass_reference.capacity_Ah,
         mass_ref_egu_power_W=v.mass_reference.egu_power_kW * 1e3, mass_ref_storage_kg=mass_ref_storage,
+    )
+
+
+def motor_from_config(m, base_dir: Path | None = None) -> TractionMotor:
+    """The traction motor of a ``vehicle.motor`` section (any architecture)."""
+    loss_map = LossMap.from_csv(resolve_table(m.loss_map, base_dir), m.loss_map_continuous_torque_Nm, m.corner_speed_rpm)
+    return TractionMotor(
+        loss_map=loss_map, count=m.count, continuous_torque_Nm=m.continuous_torque_Nm,
+        max_torque_Nm=m.max_torque_Nm, corner_speed_rpm=m.corner_speed_rpm,
+        max_speed_rpm=m.max_speed_rpm, voltage_drop_share=m.voltage_drop_share,
+    )
+
+
+def battery_from_config(b, base_dir: Path | None = None) -> Battery:
+    """The battery of a ``vehicle.battery`` section (any architecture)."""
+    soc, ocv = read_curve(resolve_table(b.ocv_table, base_dir), "soc", "ocv_V")
+    return Battery(
+        ocv_soc=soc, ocv_cell_V=ocv, capacity_Ah=b.capacity_Ah, cells_in_series=b.cells_in_series,
+        resistance_ohm_ref=b.resistance_ohm_ref, reference_capacity_Ah=b.reference_capacity_Ah,
+        max_discharge_C=b.max_discharge_C, max_charge_C=b.max_charge_C, voltage_min_V=b.voltage_min_V,
+        voltage_max_V=b.voltage_max_V, mass_kg_ref=b.mass_kg_ref, specific_heat_J_per_kgK=b.specific_heat_J_per_kgK,
     )
 
 
@@ -91,7 +107,15 @@ def resolve_cycles(sc: Scenario, only: list[str] | None = None, warn=print) -> l
     return found
 
 
-def case_cycle(bus: SeriesBus, name: str, dt_s: float, repetitions: int = 1) -> CaseCycle:
+def case_cycle(bus, name: str, dt_s: float, repetitions: int = 1) -> CaseCycle:
+    """A cycle and the vehicle's per-stage demand on it (any architecture)."""
+    if not isinstance(bus, SeriesBus):
+        from ..vehicles import architecture_of
+        return architecture_of(bus).case_cycle(bus, name, dt_s, repetitions)
+    return series_case_cycle(bus, name, dt_s, repetitions)
+
+
+def series_case_cycle(bus: SeriesBus, name: str, dt_s: float, repetitions: int = 1) -> CaseCycle:
     c = cyc.load_cycle(name, dt_s=dt_s, repetitions=repetitions)
     kin = stage_kinematics(c.speed_mps, c.grade_percent, c.dt_s)
     return CaseCycle(c.name, c, traction_demand(bus, kin))

@@ -27,12 +27,12 @@ def limit_keys(sc: Scenario) -> dict[str, str]:
     """The config keys behind each limit of the one-state problem (for infeasibility messages):
     which key sets each end of the current grid, and the storage's own current limits."""
     so = sc.solver
-    if sc.vehicle.storage == "supercap":
+    if getattr(sc.vehicle, "storage", "battery") == "supercap":
         charge = discharge = "vehicle.supercap.max_current_A"
     else:
         charge, discharge = "vehicle.battery.max_charge_C", "vehicle.battery.max_discharge_C"
     keys = {"storage_charge": charge, "storage_discharge": discharge,
-            "voltage_min": "vehicle.battery.voltage_min_V" if sc.vehicle.storage == "battery" else ""}
+            "voltage_min": "vehicle.battery.voltage_min_V" if getattr(sc.vehicle, "storage", "battery") == "battery" else ""}
     for end, default in (("min", charge), ("max", discharge)):
         keys[f"current_{end}"] = next((f"solver.current_{end}_{u}" for u in ("A", "C")
                                        if getattr(so, f"current_{end}_{u}") is not None), default)
@@ -210,7 +210,11 @@ def solve_case(
 ) -> CaseResult:
     """The one-state DP of a case with the scenario's solver settings. ``engine_off_at_zero``
     and ``surplus_W``: the "engine off when not needed" variant of 6.6 (see series_dp);
-    ``min_voltage_V``: per-stage terminal-voltage floor (build_soc_problem)."""
+    ``min_voltage_V``: per-stage terminal-voltage floor (build_soc_problem). Another
+    architecture's vehicle goes to its own ``solve`` (``hevdp.vehicles``)."""
+    if not isinstance(bus, SeriesBus):
+        from ..vehicles import architecture_of
+        return architecture_of(bus).solve(sc, bus, cc, soc0, soc_final, on_iteration, method)
     prob = case_problem(sc, bus, cc, soc0, soc_final, engine_off_at_zero, surplus_W, min_voltage_V)
     res = run_solver(sc, prob, solve, solve_idp, on_iteration, method)
     fin = res.final

@@ -45,6 +45,8 @@ def trajectory_with_passes(res) -> pd.DataFrame:
 
 def pass_summary(res) -> dict:
     """Fuel and time of every IDP pass (Fig. 6.3; Table 6.2 reports pass 1 of 5)."""
+    if hasattr(res, "pass_summary"):     # another architecture's result evaluates its own passes
+        return res.pass_summary()
     out = {}
     for k, s in enumerate(res.result.iterations):
         sig = evaluate(res.bus, res.cycle.demand, s.x, s.control)
@@ -78,7 +80,8 @@ def reference_figures(cases: list[Case], summary: pd.DataFrame, out: Path) -> No
         label = style.case_label(c.assignments)
         color = style.cycle_color(r["cycle"], q) if per_cycle[r["cycle"]] == 1 else plt.get_cmap("tab10")(q % 10)
         traces.append(rplots.Trace(label, color, t["time_s"].to_numpy(), t["soc"].to_numpy(), t["speed_kmh"].to_numpy()))
-        eff[label], colors[label] = (t["egu_efficiency"].to_numpy(), t["egu_power_kW"].to_numpy()), color
+        if "egu_efficiency" in t.columns:   # series vehicles (the parallel bus has no EGU)
+            eff[label], colors[label] = (t["egu_efficiency"].to_numpy(), t["egu_power_kW"].to_numpy()), color
         its = sorted((int(col.rsplit("_", 1)[1]), col) for col in t.columns if col.startswith("soc_iteration_"))
         if len(its) > 1:
             k = [i for i, _ in its]
@@ -90,7 +93,8 @@ def reference_figures(cases: list[Case], summary: pd.DataFrame, out: Path) -> No
                                   out / "plots" / f"idp_iterations_{name}.png", tubes, fuels)
     rplots.soc_over_time(traces, out / "plots" / "soc.png",
                          title="Fuel-optimal SOC trajectories (SOC_0 = SOC_f), speed traces beneath")
-    rplots.egu_efficiency_histogram(eff, colors, out / "plots" / "egu_efficiency_histogram.png")
+    if eff:
+        rplots.egu_efficiency_histogram(eff, colors, out / "plots" / "egu_efficiency_histogram.png")
 
 
 def run_periodic(ls: LoadedScenario, out: Path, only: list[str] | None, progress: Progress, warn=print) -> pd.DataFrame:

@@ -20,6 +20,8 @@ STUDIES = {"reference": run_reference, "periodic": run_periodic, "cost_optimal":
 
 def run_study(ls: LoadedScenario, out: Path, only, progress, warn, jobs: int | None = None):
     fn = STUDIES[ls.scenario.study.kind]
+    from ..vehicles import require_study
+    require_study(ls.scenario.vehicle, ls.scenario.study.kind, f"{ls.path}: ")
     from ..plots import style
     style.set_formats(ls.scenario.output.figure_formats)   # the study's figures, PNG + these
     if ls.scenario.sweep and fn is run_periodic:
