@@ -1,0 +1,127 @@
+"""The parallel-hybrid bus as numba code for the one-state shift engine (``hevdp.dp.shift``):
+state SOC, control battery current I; the gear and the engine's clutch (on/off) are chosen
+per stage inside the cost (static minimisation, ``powertrain.best_gear``).
+
+Per stage k the lowest fuel rate over the gears is tabulated over the machines' DC power q on
+a uniform grid of ``TABLE_POINTS`` nodes from W[k, Q_LO] to W[k, Q_HI] (table offset
+W[k, T_OFF]); the cost interpolates it at q = U_oc I - R I^2 - P_aux. A battery power up to
+P_SURPLUS above the highest q the drivetrain takes is dissipated (a braking resistor), so that
+"engine off" is reachable on a current grid (as the series bus's start/stop study, 6.6); a
+node next to an inadmissible one makes its cell inadmissible.
+
+Stage cost: fuel (l) + beta I^2 / 1e5 dt (eq. 6.4); +inf outside the battery's limits or the
+table. Features per SOC: (U_oc, most negative, largest admissible current).
+
+Parameters are built in ONE place, ``build_parameters``; this module holds every numba
+function of the model (to be ported to the engine's model interface as one unit).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ...dp.codegen import ModelFunctions
+
+(P_R, P_OCV_N, P_OCV_INV_DSOC, P_IMAX_DIS, P_IMAX_CH, P_UMIN, P_UOCMAX, P_DT, P_BETA, P_AUX,
+ P_SURPLUS, P_TABLE_N) = range(12)
+N_PARAMS = 12
+N_FEATURES = 3
+Q_LO, Q_INV_DQ, Q_HI, T_OFF = range(4)     # columns of the exogenous input W[k]
+OCV_TABLE_POINTS = 2001
+TABLE_POINTS = 257
+
+FUNCTIONS = ModelFunctions(
+    module="hevdp.vehicles.parallel.dp_model",
+    names=(("__MODEL_FEATURES__", "features"), ("__MODEL_COST__", "cost")),
+)
+
+
+@njit(cache=True, inline="always")
+def _ocv(x, p, t):
+    n = int(p[P_OCV_N])
+    pos = x * p[P_OCV_INV_DSOC]
+    if pos <= 0.0:
+        return t[0]
+    if pos >= n - 1:
+        return t[n - 1]
+    m = int(pos)
+    return t[m] + (pos - m) * (t[m + 1] - t[m])
+
+
+@njit(cache=True)
+def features(x, p, t, out):
+    u = _ocv(x, p, t)
+    r = p[P_R]
+    out[0] = u
+    out[1] = -min(p[P_IMAX_CH], max((p[P_UOCMAX] - u) / r, 0.0))
+    out[2] = min(p[P_IMAX_DIS], max((u - p[P_UMIN]) / r, 0.0))
+
+
+@njit(cache=True, inline="always")
+def fuel_at(q, w, p, t):
+    """Lowest fuel rate (l/s) at machine DC power q in the stage's table (w = W[k]); +inf
+    outside it, beyond the dissipable surplus, or in a cell next to an inadmissible node."""
+    top = w[Q_HI]
+    if q > top + p[P_SURPLUS]:
+        return np.inf
+    n = p[P_TABLE_N]
+    if q >= top:                       # the top node exactly (its own value, not a neighbour's)
+        return t[int(w[T_OFF] + n - 1.0)]
+    pos = (q - w[Q_LO]) * w[Q_INV_DQ]
+    if pos < 0.0:
+        return np.inf
+    m = int(pos)
+    if m > n - 2.0:
+        m = int(n - 2.0)
+    f = pos - m
+    j = int(w[T_OFF]) + m
+    a = t[j]
+    b = t[j + 1]
+    if f <= 0.0:
+        return a
+    if f >= 1.0:
+        return b
+    if a == np.inf or b == np.inf:
+        return np.inf
+    return a + f * (b - a)
+
+
+@njit(cache=True, inline="always")
+def cost(k, F, i, u, w, p, t):
+    if u < F[1, i] or u > F[2, i]:
+        return np.inf
+    q = F[0, i] * u - p[P_R] * u * u - p[P_AUX]
+    fr = fuel_at(q, w, p, t)
+    return (fr + p[P_BETA] * u * u * 1e-5) * p[P_DT]
+
+
+def build_parameters(bus, demand, dt_s: float, beta: float, surplus_W: float):
+    """Parameter vector P, tables T (OCV, then one fuel table per stage) and exogenous W of the
+    model for a parallel bus and its per-stage demand (``powertrain.parallel_demand``)."""
+    from .powertrain import best_gear, power_range_W
+
+    b = bus.battery
+    P = np.zeros(N_PARAMS)
+    P[P_R] = b.resistance_ohm
+    P[P_OCV_N] = OCV_TABLE_POINTS
+    P[P_OCV_INV_DSOC] = OCV_TABLE_POINTS - 1
+    P[P_IMAX_DIS] = b.max_discharge_C * b.capacity_Ah
+    P[P_IMAX_CH] = b.max_charge_C * b.capacity_Ah
+    P[P_UMIN] = b.voltage_min_V
+    P[P_UOCMAX] = b.ocv_max_V
+    P[P_DT] = dt_s
+    P[P_BETA] = beta
+    P[P_AUX] = bus.aux_power_W
+    P[P_SURPLUS] = surplus_W
+    P[P_TABLE_N] = TABLE_POINTS
+    ocv = b.ocv_V(np.linspace(0.0, 1.0, OCV_TABLE_POINTS))
+    lo, hi = power_range_W(bus, demand)
+    lo = np.minimum(lo, hi - 1.0)          # a one-point range (standstill): a 1 W wide table
+    N = lo.size
+    q = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, TABLE_POINTS)[None, :]
+    q[:, -1] = hi                          # the top node exactly (engine off, electric drive)
+    fuel, _ = best_gear(bus, demand, q)
+    W = np.column_stack([lo, (TABLE_POINTS - 1) / (hi - lo), hi,
+                         OCV_TABLE_POINTS + TABLE_POINTS * np.arange(N, dtype=float)])
+    return P, np.concatenate([ocv, fuel.ravel()]), W
