@@ -61,7 +61,8 @@ def parallel_demand(bus: ParallelBus, kin: StageKinematics) -> ParallelDemand:
     t_in = np.column_stack([gb.input_torque_Nm(tw, g) for g in range(G)])
     n_m = n_in * bus.coupling.ratio
     env = m.max_torque_at_Nm(n_m)                                   # (N, G), 0 above n_max
-    tau = np.linspace(-1.0, 1.0, TORQUE_SAMPLES)
+    u = np.linspace(-1.0, 1.0, TORQUE_SAMPLES)
+    tau = u * np.abs(u)     # dense near zero torque, where the power electronics' efficiency bends sharply
     T = env[:, :, None] * tau[None, None, :]
     dc, over = _dc_power_of_motors(bus, np.broadcast_to(n_m[:, :, None], T.shape), T)
     dc = np.where(over, np.nan, dc)

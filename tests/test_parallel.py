@@ -1,0 +1,157 @@
+"""The parallel-hybrid bus behind the architecture seam (docs/architectures.md): DP against
+exhaustive enumeration on a short cut of a cycle, the energy balance along the optimal
+trajectory from the cycle's kinematics and the component maps (independent of the
+expressions that define the signals), clear errors for an infeasible vehicle and for studies
+that do not apply, and the seam's dispatch."""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hevdp.config.loader import load_scenario_data
+from hevdp.dp.shift import StageGrids, solve
+from hevdp.models.vehicle import GRAVITY_M_S2
+from hevdp.studies.common import case_setup
+from hevdp.vehicles import architecture_of
+from hevdp.vehicles.parallel import ParallelBus, VehicleCannotFollowCycle, dp_model as dm, evaluate, problem
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cut(tmp_path: Path, start: int, stop: int) -> Path:
+    """Seconds start..stop of Braunschweig as a CSV (time from 0)."""
+    d = np.loadtxt(ROOT / "cycles" / "braunschweig.csv", delimiter=",", skiprows=1)[start: stop + 1]
+    d[:, 0] -= d[0, 0]
+    p = tmp_path / f"bs_{start}_{stop}.csv"
+    np.savetxt(p, d, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
+    return p
+
+
+def scenario(cycle: Path, **solver):
+    raw = {"name": "p", "vehicle": {"base": "vehicles/parallel_bus.yaml"}, "cycle": {"name": str(cycle)},
+           "solver": {"method": "dp", **solver}}
+    return load_scenario_data(raw, ROOT / "configs" / "x.yaml")
+
+
+def test_dp_equals_brute_force(tmp_path):
+    """5 stages (traction, the end of an acceleration); currents are whole multiples of
+    3600 C / 2048 (C = 40 Ah), so with a SOC grid of 1/2048 every reachable state is a node
+    and the DP must equal the minimum over all 5^5 current sequences of the model's stage costs."""
+    from dataclasses import replace
+
+    unit = 3600.0 * 40.0 / 2048.0
+    ls = scenario(cut(tmp_path, 52, 57), soc_step=1 / 2048, current_step_A=unit, current_min_A=-unit,
+                  current_max_A=3 * unit)
+    sc = ls.scenario.model_copy(update={"study": ls.scenario.study.model_copy(
+        update={"soc0": 1740 / 2048, "soc_final": 1740 / 2048})})
+    bus, cc = case_setup(sc, ls.base_dir)
+    prob = replace(problem(sc, bus, cc), x_final_tol=1e-9, control_range=None)
+    P = prob.params
+    U, S, W, T = prob.controls, prob.shift, prob.exo, prob.tables
+    assert U.size == 5 and np.allclose(S[0] * 2048, -U / unit)
+    F = np.empty((dm.N_FEATURES, 1))
+    col = np.empty(dm.N_FEATURES)
+    best, count = np.inf, 0
+    for seq in itertools.product(range(U.size), repeat=prob.n_stages):
+        x, total = prob.x0, 0.0
+        for k, j in enumerate(seq):
+            dm.features(x, P, T, col)
+            F[:, 0] = col
+            total += dm.cost(k, F, 0, U[j], W[k], P, T)
+            x += S[k, j]
+        if np.isfinite(total) and abs(x - prob.x_final) <= 1e-9:
+            count += 1
+            best = min(best, total)
+    assert count > 5 and np.isfinite(best)
+    sol = solve(prob, StageGrids.full(0.0, 1.0, 1 / 2048, prob.n_stages))
+    assert sol.cost == pytest.approx(best, rel=1e-12, abs=1e-12)
+    # the engine runs at least once in the optimum of this traction phase (not a trivial case)
+    sig = evaluate(bus, cc, sol.x, sol.control)
+    assert sig.fuel_rate_L_per_s.sum() > 0 and np.all(np.isfinite(sig.fuel_rate_L_per_s))
+
+
+def test_energy_balance_closes_along_optimum(tmp_path):
+    """Over 200 s of Braunschweig: energy from engine and battery = change of kinetic energy +
+    rolling and air resistance (from the cycle's speed samples) + every loss recomputed from
+    the component maps at the trajectory's operating points + brakes + auxiliaries + dump."""
+    ls = scenario(cut(tmp_path, 0, 200), soc_step=0.005, current_step_A=5.0)
+    bus, cc = case_setup(ls.scenario, ls.base_dir)
+    assert isinstance(bus, ParallelBus)
+    res = architecture_of(bus).solve(ls.scenario, bus, cc)
+    s = res.signals
+    dt = cc.cycle.dt_s
+    m, pe, b = bus.motor, bus.pe, bus.body
+    # losses from the maps, not from the signal definitions
+    p_el_each = s.machine_torque_Nm * s.machine_speed_rpm * np.pi / 30 + m.loss_W(s.machine_speed_rpm, s.machine_torque_Nm)
+    p_el_each = np.where(s.machine_speed_rpm > 0, p_el_each, 0.0)
+    pe_in = np.where(p_el_each >= 0, pe.input_for_output_W(np.maximum(p_el_each, 0)), -p_el_each)
+    pe_loss = m.count * np.where(p_el_each >= 0, pe_in - p_el_each, pe_in - pe.output_W(pe_in))
+    mloss = m.count * np.where(s.machine_speed_rpm > 0, m.loss_W(s.machine_speed_rpm, s.machine_torque_Nm), 0.0)
+    p_mech = m.count * s.machine_torque_Nm * s.machine_speed_rpm * np.pi / 30
+    cpl = np.abs(p_mech) * np.where(p_mech > 0, 1 - bus.coupling.efficiency, 1 / bus.coupling.efficiency - 1)
+    p_in = s.engine_power_W + p_mech - cpl
+    gbl = np.where(p_in > 0, p_in * (1 - bus.gearbox.efficiency), 0.0)
+    sources = np.sum(s.engine_torque_Nm * s.engine_speed_rpm * np.pi / 30 + s.battery_power_W) * dt
+    losses = np.sum(mloss + pe_loss + cpl + gbl + s.brake_power_W + s.aux_power_W + s.dump_power_W) * dt
+    # in braking the gearbox loss sits on the wheel side: it is part of what the wheels give up
+    v = cc.cycle.speed_mps
+    vm = 0.5 * (v[1:] + v[:-1])
+    mass = bus.mass_kg
+    kin = 0.5 * mass * (v[-1] ** 2 - v[0] ** 2)
+    resist = np.sum((b.rolling_resistance * mass * GRAVITY_M_S2 * (vm > 0) + 0.5 * b.air_density_kg_m3
+                     * b.drag_coefficient * b.frontal_area_m2 * vm ** 2) * vm) * dt
+    brk = s.wheel_power_W < 0
+    wheel_side_gb = np.sum(np.where(brk & (p_in < 0), -p_in * (1 / bus.gearbox.efficiency - 1), 0.0)) * dt
+    assert sources - losses - wheel_side_gb == pytest.approx(kin + resist, rel=1e-4)
+    assert sources > 1e6   # megajoules: a real check, not 0 = 0
+
+
+def test_infeasible_vehicle_exits_2_with_time_and_cause(tmp_path):
+    """A machine and engine far too small for the cycle: exit 2, the time step and the cause."""
+    c = cut(tmp_path, 0, 120)
+    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/parallel_reference.yaml", "--quiet",
+                        "--out", str(tmp_path / "o"), "--set", f"cycle.name={c}",
+                        "--set", "vehicle.engine.max_power_kW=20", "--set", "vehicle.motor.continuous_torque_Nm=40",
+                        "--set", "vehicle.motor.max_torque_Nm=40", "--set", "solver.soc_step=0.01",
+                        "--set", "solver.current_step_A=10", "--set", "solver.iterations=1"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 2, r.stderr
+    assert "time step" in r.stderr and "at t = " in r.stderr and "cannot follow" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_vehicle_error_names_the_stage(tmp_path):
+    ls = scenario(cut(tmp_path, 0, 120))
+    raw_v = ls.scenario.vehicle.model_copy(update={"engine": ls.scenario.vehicle.engine.model_copy(update={"max_power_kW": 10.0}),
+                                                   "motor": ls.scenario.vehicle.motor.model_copy(update={"continuous_torque_Nm": 30.0, "max_torque_Nm": 30.0})})
+    sc = ls.scenario.model_copy(update={"vehicle": raw_v})
+    with pytest.raises(VehicleCannotFollowCycle, match=r"time step \d+\): at t = \d+ s"):
+        case_setup(sc, ls.base_dir)
+
+
+def test_series_only_study_is_a_clear_error(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/parallel_reference.yaml", "--quiet",
+                        "--out", str(tmp_path / "o"), "--set", "study.kind=thermal"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 2 and "not defined for a parallel vehicle" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_architecture_dispatch_and_default():
+    from hevdp.config.schema import ParallelVehicleConfig, Scenario, VehicleConfig
+    from hevdp.models.series import SeriesBus
+    from hevdp.studies.common import build_bus
+
+    s = Scenario(name="x")
+    assert isinstance(s.vehicle, VehicleConfig) and s.vehicle.architecture == "series"
+    assert isinstance(build_bus(s.vehicle), SeriesBus)
+    p = Scenario(name="y", vehicle={"architecture": "parallel"})
+    assert isinstance(p.vehicle, ParallelVehicleConfig)
+    # the same battery and body as the series bus by construction
+    assert p.vehicle.battery == s.vehicle.battery and p.vehicle.body == s.vehicle.body
+    assert architecture_of(p.vehicle).name == "parallel" and architecture_of(build_bus(p.vehicle)).name == "parallel"
