@@ -497,9 +497,24 @@ class CausalConfig(_Strict):
         return v
 
 
+class ArchitecturesConfig(_Strict):
+    """Comparison of vehicle architectures at equal battery (docs/architectures.md)."""
+
+    vehicles: list[str] = Field(default_factory=lambda: ["vehicles/series_bus.yaml", "vehicles/parallel_bus.yaml"],
+                                description="vehicle files to compare (relative to the scenario or the bundled configs/), "
+                                            "each with the scenario's battery")
+
+    @field_validator("vehicles")
+    @classmethod
+    def _nonempty(cls, v):
+        if not v:
+            raise ValueError("needs one or more vehicle files")
+        return v
+
+
 class StudyConfig(_Strict):
     kind: Literal["reference", "periodic", "cost_optimal", "sizing_sources", "thermal", "start_stop",
-                  "sizing_motors", "causal"] = Field(
+                  "sizing_motors", "causal", "architectures"] = Field(
         "reference", description="which thesis study")
     costs: CostStudyConfig = CostStudyConfig()
     sizing: SizingConfig = SizingConfig()
@@ -507,6 +522,7 @@ class StudyConfig(_Strict):
     start_stop: StartStopConfig = StartStopConfig()
     motors: MotorSizingConfig = MotorSizingConfig()
     causal: CausalConfig = CausalConfig()
+    architectures: ArchitecturesConfig = ArchitecturesConfig()
     soc0: float = Field(0.85, ge=0, le=1, description="initial SOC")
     soc_final: float | None = Field(0.85, ge=0, le=1, description="final SOC (null: free, periodic study)")
     soc_min: float = Field(0.0, ge=0, lt=1, description="lowest admissible SOC")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..config.loader import LoadedScenario
+from .architectures import run_architectures
 from .causal import run_causal
 from .cost_optimal import run_cost_optimal
 from .reference import run_periodic, run_reference
@@ -15,7 +16,7 @@ from .thermal import run_thermal
 
 STUDIES = {"reference": run_reference, "periodic": run_periodic, "cost_optimal": run_cost_optimal,
            "sizing_sources": run_sizing_sources, "thermal": run_thermal, "start_stop": run_start_stop,
-           "sizing_motors": run_sizing_motors, "causal": run_causal}
+           "sizing_motors": run_sizing_motors, "causal": run_causal, "architectures": run_architectures}
 
 
 def run_study(ls: LoadedScenario, out: Path, only, progress, warn, jobs: int | None = None):

@@ -14,7 +14,7 @@ from ...models.series import SeriesBus, evaluate
 class SeriesArchitecture:
     name: str = "series"
     studies: frozenset[str] = frozenset({"reference", "periodic", "cost_optimal", "sizing_sources", "thermal",
-                                         "start_stop", "sizing_motors", "causal"})
+                                         "start_stop", "sizing_motors", "causal", "architectures"})
     vehicle_type: type = SeriesBus
 
     def build(self, vehicle_config, base_dir: Path | None = None) -> SeriesBus:

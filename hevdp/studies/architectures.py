@@ -1,0 +1,109 @@
+"""Comparison of vehicle architectures (docs/architectures.md): the fuel-optimal DP of each
+vehicle file in ``study.architectures.vehicles`` on the scenario's cycles, every vehicle with
+the scenario's battery (equal battery), the scenario's solver, objective and SOC targets. One
+table (fuel per 100 km, battery throughput) and one figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..config.loader import LoadedScenario, load_scenario_data
+from ..errors import InfeasibleError
+from ..io.parquet import write_parquet
+from ..io.text import write_text_atomic
+from .common import case_cycle, build_bus, resolve_cycles
+from .fuel_optimal import solve_case
+
+
+def vehicle_scenario(ls: LoadedScenario, vehicle_file: str) -> LoadedScenario:
+    """The scenario with its vehicle replaced by ``vehicle_file`` (relative to the scenario's
+    folder or the bundled configs/) and the scenario's battery section."""
+    raw = ls.scenario.model_dump(mode="json")
+    raw["vehicle"] = {"base": vehicle_file, "battery": raw["vehicle"]["battery"]}
+    raw["study"]["kind"] = "reference"
+    raw["sweep"] = {}
+    return load_scenario_data(raw, ls.path)
+
+
+def throughput_Ah(current_A: np.ndarray, dt_s: float) -> float:
+    """Charge through the battery, both directions: sum |I| dt, Ah."""
+    return float(np.sum(np.abs(current_A)) * dt_s / 3600.0)
+
+
+def comparison_table(rows: pd.DataFrame) -> str:
+    lines = ["# Vehicle architectures at equal battery: fuel-optimal DP (docs/architectures.md)", "",
+             "| cycle | architecture | vehicle | fuel (l) | fuel (l/100 km) | battery throughput (Ah) | "
+             "throughput (Ah/km) | SOC_f |", "|---|---|---|---|---|---|---|---|"]
+    for _, r in rows.iterrows():
+        if not r["feasible"]:
+            lines.append(f"| {r['cycle']} | {r['architecture']} | {r['vehicle']} | infeasible | | | | |")
+            continue
+        lines.append(f"| {r['cycle']} | {r['architecture']} | {r['vehicle']} | {r['fuel_L']:.3f} | "
+                     f"{r['fuel_L_per_100km']:.2f} | {r['battery_throughput_Ah']:.1f} | "
+                     f"{r['battery_throughput_Ah'] / r['length_km']:.2f} | {r['soc_final']:.4f} |")
+    return "\n".join(lines) + "\n"
+
+
+def comparison_figure(rows: pd.DataFrame, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from ..plots import style
+    from ..plots.common import save
+
+    ok = rows[rows["feasible"]]
+    cycles = list(dict.fromkeys(ok["cycle"]))
+    archs = list(dict.fromkeys(ok["architecture"]))
+    fig, axes = plt.subplots(1, 2, figsize=style.size("text", 0.4))
+    w = 0.8 / max(len(archs), 1)
+    for a, arch in enumerate(archs):
+        sub = ok[ok["architecture"] == arch].set_index("cycle")
+        x = np.arange(len(cycles)) + (a - (len(archs) - 1) / 2) * w
+        for ax, col in zip(axes, ("fuel_L_per_100km", "battery_throughput_Ah")):
+            ax.bar(x, [sub[col].get(c, np.nan) for c in cycles], w, label=arch)
+    for ax, lab in zip(axes, ("fuel (l/100 km)", "battery throughput (Ah)")):
+        ax.set_xticks(np.arange(len(cycles)), [style.cycle_name(c) for c in cycles])
+        ax.set_ylabel(lab)
+    axes[0].legend()
+    fig.suptitle("Series vs parallel hybrid bus, equal battery, fuel-optimal DP")
+    fig.tight_layout()
+    save(fig, path)
+
+
+def run_architectures(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: int | None = None) -> pd.DataFrame:
+    sc = ls.scenario
+    names = resolve_cycles(sc, only, warn)
+    files = sc.study.architectures.vehicles
+    rows, total = [], len(files) * len(names)
+    for vf in files:
+        vls = vehicle_scenario(ls, vf)
+        vsc = vls.scenario
+        bus = build_bus(vsc.vehicle, vls.base_dir)
+        for name in names:
+            cc = case_cycle(bus, name, vsc.cycle.dt_s, vsc.cycle.repetitions)
+            row = {"cycle": cc.name, "architecture": vsc.vehicle.architecture, "vehicle": vsc.vehicle.name,
+                   "vehicle_file": vf, "capacity_Ah": vsc.vehicle.battery.capacity_Ah}
+            try:
+                res = solve_case(vsc, bus, cc)
+            except InfeasibleError as exc:
+                warn(f"{vf}, {cc.name}: {exc}")
+                rows.append(row | {"feasible": False, "reason": str(exc)})
+                continue
+            s = res.summary()
+            rows.append(row | {"feasible": True, "reason": "", "fuel_L": res.fuel_L,
+                               "fuel_L_per_100km": s["fuel_L_per_100km"], "length_km": s["length_km"],
+                               "soc_final": s["soc_final"], "runtime_s": s["runtime_s"],
+                               "battery_throughput_Ah": throughput_Ah(res.signals.battery_current_A, cc.cycle.dt_s),
+                               "brake_energy_kWh": s["brake_energy_kWh"]})
+            progress(f"{vsc.vehicle.name}, {cc.name}: {res.fuel_L:.3f} l", len(rows) / total)
+            write_parquet(pd.DataFrame(rows), out / "summary.parquet", ls.to_yaml())   # after each run
+    df = pd.DataFrame(rows)
+    write_parquet(df, out / "summary.parquet", ls.to_yaml())
+    text = comparison_table(df)
+    write_text_atomic(out / "tables" / "architectures.md", text)
+    write_text_atomic(out / "answer.md", text)
+    if sc.output.plots and df["feasible"].any():
+        comparison_figure(df, out / "plots" / "architectures.png")
+    return df
