@@ -155,3 +155,68 @@ def test_architecture_dispatch_and_default():
     # the same battery and body as the series bus by construction
     assert p.vehicle.battery == s.vehicle.battery and p.vehicle.body == s.vehicle.body
     assert architecture_of(p.vehicle).name == "parallel" and architecture_of(build_bus(p.vehicle)).name == "parallel"
+
+
+def _exact_setup(tmp_path, start_cost_L: float = 0.0):
+    """A 5 s traction cut whose currents are multiples of 3600 C / 2048 on a SOC grid of 1/2048
+    (every reachable state a node), SOC_0 = SOC_f a node."""
+    from dataclasses import replace
+
+    from hevdp.config.loader import apply_overrides
+
+    unit = 3600.0 * 40.0 / 2048.0
+    ls = scenario(cut(tmp_path, 52, 57), soc_step=1 / 2048, current_step_A=unit, current_min_A=-unit,
+                  current_max_A=3 * unit)
+    sc = apply_overrides(ls.scenario, {"study.soc0": 1740 / 2048, "study.soc_final": 1740 / 2048,
+                                       "vehicle.engine.start_cost_L": start_cost_L})
+    bus, cc = case_setup(sc, ls.base_dir)
+    return bus, cc, replace(problem(sc, bus, cc), x_final_tol=1e-9, control_range=None), unit
+
+
+def test_start_cost_dp_equals_brute_force(tmp_path):
+    """Engine start cost: the two-state engine (engine off/on layer, engine command) equals the
+    minimum over all (current, command) sequences, starting with the engine off."""
+    from hevdp.dp import shift2
+
+    bus, cc, prob, unit = _exact_setup(tmp_path, start_cost_L=0.002)
+    assert isinstance(prob, shift2.Shift2Problem)
+    U, V, S, W, P, T = prob.controls, prob.controls2, prob.shift, prob.exo, prob.params, prob.tables
+    F = np.empty((dm.N_FEATURES, 1))
+    col = np.empty(dm.N_FEATURES)
+    pairs = [(j, c) for j in range(U.size) for c in range(V.size)]
+    best, count = np.inf, 0
+    for seq in itertools.product(pairs, repeat=prob.n_stages):
+        x, y, total = prob.x0, prob.y0, 0.0
+        for k, (j, c) in enumerate(seq):
+            dm.features(x, P, T, col)
+            F[:, 0] = col
+            total += dm.start_cost(k, F, 0, y, U[j], V[c], W[k], P, T)
+            y = dm.start_next(k, F, 0, y, U[j], V[c], W[k], P, T)
+            x += S[k, j]
+        if np.isfinite(total) and abs(x - prob.x_final) <= 1e-9:
+            count += 1
+            best = min(best, total)
+    assert count > 5 and np.isfinite(best)
+    sol = shift2.solve(prob, StageGrids.full(0.0, 1.0, 1 / 2048, prob.n_stages))
+    assert sol.cost == pytest.approx(best, rel=1e-12, abs=1e-12)
+    assert sol.y[0] == 0.0 and sol.control2.max() == 1.0   # the engine starts in this acceleration
+
+
+def test_start_cost_trades_fuel_for_fewer_starts(tmp_path):
+    """Over 300 s of Braunschweig: a start cost near 0 gives the one-state fuel (idling is never
+    better than off then); larger start costs give fewer starts and more fuel (idling)."""
+    from hevdp.config.loader import apply_overrides
+
+    ls = scenario(cut(tmp_path, 0, 300), soc_step=0.005, current_step_A=5.0)
+    out = {}
+    for c in (0.0, 1e-9, 0.002, 0.01):
+        sc = apply_overrides(ls.scenario, {"vehicle.engine.start_cost_L": c})
+        bus, cc = case_setup(sc, ls.base_dir)
+        s = architecture_of(bus).solve(sc, bus, cc).summary()
+        out[c] = (s["fuel_L"], s["engine_starts"], s["cost_objective"])
+    assert out[1e-9][0] == pytest.approx(out[0.0][0], rel=2e-3)
+    assert out[1e-9][1] > out[0.002][1] > out[0.01][1] >= 1
+    assert out[1e-9][0] < out[0.002][0] < out[0.01][0]
+    # the objective holds the starts: fuel + starts x start cost, up to the table's interpolation
+    for c in (0.002, 0.01):
+        assert out[c][2] == pytest.approx(out[c][0] + out[c][1] * c, rel=2e-3)

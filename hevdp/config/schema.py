@@ -180,6 +180,8 @@ class EngineConfig(_Strict):
     max_speed_rpm: float = Field(gt=0, le=10000, description="highest engine speed, rpm")
     fuel_density_kg_per_L: float = Field(gt=0.5, le=1.2, description="diesel density, kg/l")
     fuel_lhv_MJ_per_kg: float = Field(gt=10, le=60, description="diesel lower heating value, MJ/kg")
+    start_cost_L: float = Field(0.0, ge=0, le=1, description="fuel equivalent of one engine start, l; > 0: the engine "
+                                                               "state becomes a DP state (idling vs stopping, docs/architectures.md)")
 
     @model_validator(mode="after")
     def _check(self):

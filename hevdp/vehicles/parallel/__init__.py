@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +19,8 @@ from ...models.tables import read_curve, read_grid, resolve_table
 from ...models.vehicle import Body, stage_kinematics
 from . import dp_model as dm
 from .components import RPM_TO_RAD_S, Engine, Gearbox, MotorCoupling, ParallelBus
-from .powertrain import ParallelDemand, drivetrain_infeasibility, operating_points, parallel_demand, power_range_W
+from .powertrain import (OperatingPoints, ParallelDemand, drivetrain_infeasibility, operating_points, parallel_demand,
+                         power_range_W)
 
 
 class VehicleCannotFollowCycle(InputError):
@@ -37,7 +38,8 @@ def build(v, base_dir: Path | None = None) -> ParallelBus:
     engine = Engine(map_speed_rpm=n, map_torque_Nm=t, map_fuel_g_per_s=g, full_load_speed_rpm=fn,
                     full_load_torque_Nm=ft, scale=1.0 if e.max_power_kW is None else e.max_power_kW / source_kW,
                     idle_speed_rpm=e.idle_speed_rpm, max_speed_rpm=e.max_speed_rpm,
-                    fuel_density_kg_per_L=e.fuel_density_kg_per_L, fuel_lhv_J_per_kg=e.fuel_lhv_MJ_per_kg * 1e6)
+                    fuel_density_kg_per_L=e.fuel_density_kg_per_L, fuel_lhv_J_per_kg=e.fuel_lhv_MJ_per_kg * 1e6,
+                    start_cost_L=e.start_cost_L)
     pf, pe_eta = read_curve(resolve_table(v.power_electronics.efficiency_table, base_dir), "power_fraction", "efficiency")
     gb = v.gearbox
     return ParallelBus(
@@ -92,9 +94,11 @@ def explain(bus: ParallelBus, cc, k: int, soc_lo: float, soc_hi: float, soc_fina
             f"study.soc_min, study.soc_max, vehicle.engine.max_power_kW")
 
 
-def problem(sc, bus: ParallelBus, cc, soc0=None, soc_final="scenario") -> ShiftProblem:
-    """The one-state DP problem (state SOC, control battery current) for the scenario's
-    objective (fuel, or cost: beta of eq. 6.4) and grids."""
+def problem(sc, bus: ParallelBus, cc, soc0=None, soc_final="scenario"):
+    """The DP problem for the scenario's objective (fuel, or cost: beta of eq. 6.4) and grids:
+    one state (SOC, control battery current; a ``ShiftProblem``) or, with an engine start
+    cost, the engine state as a second, discrete state and its command as a second control
+    (a ``Shift2Problem``; the engine starts off)."""
     from ...studies.fuel_optimal import controls_for
     from ...studies.soc_problem import admissible_control_range, soc_shifts
 
@@ -103,11 +107,22 @@ def problem(sc, bus: ParallelBus, cc, soc0=None, soc_final="scenario") -> ShiftP
     beta = sc.objective.beta if sc.objective.kind == "cost" else 0.0
     U = controls_for(sc, bus)
     sur = surplus_W(sc, bus)
-    P, T, W = dm.build_parameters(bus, cc.demand, cc.cycle.dt_s, beta, sur)
+    layered = bus.engine.start_cost_L > 0
+    P, T, W = dm.build_parameters(bus, cc.demand, cc.cycle.dt_s, beta, sur, bus.engine.start_cost_L if layered else None)
     ocv = T[:dm.OCV_TABLE_POINTS]
     aux = bus.aux_power_W
     JR = admissible_control_range(U, np.column_stack([W[:, dm.Q_LO] + aux, W[:, dm.Q_HI] + aux]),
                                   bus.battery.resistance_ohm, float(ocv.min()), float(ocv.max()), 0.0, sur)
+    if layered:
+        from ...dp.shift2 import LayerGrid, Shift2Problem
+        return Shift2Problem(
+            functions=dm.START_FUNCTIONS, controls=U, controls2=np.array([0.0, 1.0]),
+            shift=soc_shifts(bus, U, W.shape[0], cc.cycle.dt_s), exo=W, params=P, tables=T,
+            n_features=dm.N_FEATURES, layers=LayerGrid(0.0, 1.0, 2), x0=st.soc0 if soc0 is None else soc0, y0=0.0,
+            x_bounds=(st.soc_min, st.soc_max), y_bounds=(0.0, 1.0), x_final=xf, x_final_tol=so.soc_final_tolerance,
+            discrete=True, resets=True, control_range=JR,
+            terminal_weight=so.terminal_penalty if (so.terminal == "penalty" and xf is not None) else None,
+            explain=lambda k, lo, hi: explain(bus, cc, k, lo, hi, xf))
     return ShiftProblem(
         functions=dm.FUNCTIONS, controls=U, shift=soc_shifts(bus, U, W.shape[0], cc.cycle.dt_s), exo=W,
         params=P, tables=T, n_features=dm.N_FEATURES, x0=st.soc0 if soc0 is None else soc0,
@@ -148,10 +163,13 @@ class ParallelSignals:
     wheel_power_W: np.ndarray
 
 
-def evaluate(bus: ParallelBus, cc, soc: np.ndarray, current_A: np.ndarray) -> ParallelSignals:
+def evaluate(bus: ParallelBus, cc, soc: np.ndarray, current_A: np.ndarray,
+             engine_state: np.ndarray | None = None) -> ParallelSignals:
     """Signals for SOC at stage starts (N + 1) and battery currents (N): the machine DC power
     the current leaves after the auxiliaries (less what is dissipated beyond the drivetrain's
-    highest intake), the best gear at it, and every quantity of the shaft balance there."""
+    highest intake), the best gear at it, and every quantity of the shaft balance there.
+    ``engine_state``: per stage 0 (off) / 1 (on: running or idling) of the layered DP; None:
+    the engine runs when it must."""
     dem: ParallelDemand = cc.demand
     b, m, cpl, gb = bus.battery, bus.motor, bus.coupling, bus.gearbox
     x = soc[:-1]
@@ -162,7 +180,13 @@ def evaluate(bus: ParallelBus, cc, soc: np.ndarray, current_A: np.ndarray) -> Pa
     q = pb - aux
     dump = np.maximum(q - hi, 0.0)
     q = np.where(dump > 0, hi, q)
-    ops = [operating_points(bus, dem, g, q) for g in range(gb.n_gears)]
+    if engine_state is None:
+        ops = [operating_points(bus, dem, g, q) for g in range(gb.n_gears)]
+    else:
+        on = np.asarray(engine_state) > 0.5
+        both = [[operating_points(bus, dem, g, q, e) for g in range(gb.n_gears)] for e in (0, 1)]
+        ops = [OperatingPoints(*[np.where(on[:, None], getattr(b, f.name), getattr(a, f.name))
+                                 for f in fields(OperatingPoints)]) for a, b in zip(*both)]
     fuels = np.column_stack([o.fuel_L_per_s[:, 0] for o in ops])
     g = np.argmin(fuels, axis=1)
     rows = np.arange(g.size)
@@ -178,6 +202,7 @@ def evaluate(bus: ParallelBus, cc, soc: np.ndarray, current_A: np.ndarray) -> Pa
     p_mech_m = m.count * tm * n_m * RPM_TO_RAD_S
     p_shaft_m = m.count * cpl.shaft_torque_Nm(tm) * w_in
     p_eng = te * ne * RPM_TO_RAD_S
+    engine_on = te > 0 if engine_state is None else pick("engine_on").astype(bool)
     p_in = p_eng + p_shaft_m - brake_in * w_in        # into the gearbox from engine, machines, (brakes)
     with np.errstate(divide="ignore", invalid="ignore"):
         eta_e = np.where(fuel > 0, p_eng / (fuel * bus.engine.fuel_density_kg_per_L * bus.engine.fuel_lhv_J_per_kg), 0.0)
@@ -186,7 +211,7 @@ def evaluate(bus: ParallelBus, cc, soc: np.ndarray, current_A: np.ndarray) -> Pa
         battery_loss_W=b.loss_W(i), aux_power_W=aux, dump_power_W=dump, machine_dc_power_W=q,
         machine_electrical_power_W=p_el, machine_loss_W=mloss, pe_loss_W=q - p_el,
         machine_speed_rpm=n_m, machine_torque_Nm=tm, coupling_loss_W=p_mech_m - p_shaft_m, gear=g + 1,
-        engine_on=te > 0, engine_speed_rpm=ne, engine_torque_Nm=te, engine_power_W=p_eng,
+        engine_on=engine_on, engine_speed_rpm=ne, engine_torque_Nm=te, engine_power_W=p_eng,
         engine_efficiency=eta_e, fuel_rate_L_per_s=fuel, shaft_power_W=p_in,
         gearbox_loss_W=np.where(p_in > 0, p_in * (1 - gb.efficiency), -p_in * (1 / gb.efficiency - 1)),
         brake_power_W=brake_in * w_in / gb.efficiency, wheel_power_W=dem.wheel_power_W)
@@ -238,7 +263,7 @@ class ParallelCaseResult:
         """Fuel and time of every IDP pass."""
         out = {}
         for k, sol in enumerate(self.result.iterations):
-            sig = evaluate(self.bus, self.cycle, sol.x, sol.control)
+            sig = evaluate(self.bus, self.cycle, sol.x, sol.control, getattr(sol, "control2", None))
             out[f"fuel_L_iteration_{k + 1}"] = float(np.sum(sig.fuel_rate_L_per_s) * self.cycle.cycle.dt_s)
             out[f"runtime_s_iteration_{k + 1}"] = sol.runtime_s
         return out
@@ -266,15 +291,20 @@ def solve_case(sc, bus: ParallelBus, cc, soc0=None, soc_final="scenario", on_ite
     from ...studies.fuel_optimal import run_solver
 
     prob = problem(sc, bus, cc, soc0, soc_final)
-    res = run_solver(sc, prob, solve, solve_idp, on_iteration, method)
+    if isinstance(prob, ShiftProblem):
+        res = run_solver(sc, prob, solve, solve_idp, on_iteration, method)
+    else:
+        from ...dp import shift2
+        res = run_solver(sc, prob, shift2.solve, shift2.solve_idp, on_iteration, method)
     fin = res.final
-    return ParallelCaseResult(cc, res, evaluate(bus, cc, fin.x, fin.control), fin.grids.n, prob.controls.size, bus)
+    sig = evaluate(bus, cc, fin.x, fin.control, getattr(fin, "control2", None))
+    return ParallelCaseResult(cc, res, sig, fin.grids.n, prob.controls.size, bus)
 
 
 @dataclass(frozen=True)
 class ParallelArchitecture:
     name: str = "parallel"
-    studies: frozenset[str] = frozenset({"reference", "cost_optimal"})
+    studies: frozenset[str] = frozenset({"reference", "cost_optimal", "architectures"})
     vehicle_type: type = ParallelBus
 
     def build(self, v, base_dir=None):

@@ -41,6 +41,7 @@ class Engine:
     max_speed_rpm: float                              # highest engine speed
     fuel_density_kg_per_L: float
     fuel_lhv_J_per_kg: float
+    start_cost_L: float = 0.0                         # fuel equivalent of one engine start
 
     def max_torque_Nm(self, speed_rpm) -> np.ndarray:
         """Full-load torque; the power is interpolated linearly in speed between the curve's

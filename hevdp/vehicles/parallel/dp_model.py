@@ -24,16 +24,22 @@ from numba import njit
 from ...dp.codegen import ModelFunctions
 
 (P_R, P_OCV_N, P_OCV_INV_DSOC, P_IMAX_DIS, P_IMAX_CH, P_UMIN, P_UOCMAX, P_DT, P_BETA, P_AUX,
- P_SURPLUS, P_TABLE_N) = range(12)
-N_PARAMS = 12
+ P_SURPLUS, P_TABLE_N, P_START) = range(13)
+N_PARAMS = 13
 N_FEATURES = 3
-Q_LO, Q_INV_DQ, Q_HI, T_OFF = range(4)     # columns of the exogenous input W[k]
+Q_LO, Q_INV_DQ, Q_HI, T_OFF, T_ON = range(5)   # columns of the exogenous input W[k]
 OCV_TABLE_POINTS = 2001
 TABLE_POINTS = 257
 
 FUNCTIONS = ModelFunctions(
     module="hevdp.vehicles.parallel.dp_model",
     names=(("__MODEL_FEATURES__", "features"), ("__MODEL_COST__", "cost")),
+)
+START_FUNCTIONS = ModelFunctions(   # two-state engine: layer y = engine off/on, v = engine command
+    module="hevdp.vehicles.parallel.dp_model",
+    names=(("__MODEL_FEATURES__", "features"), ("__MODEL_COST__", "start_cost"),
+           ("__MODEL_NEXT__", "start_next"), ("__MODEL_CLASS__", "start_class"),
+           ("__MODEL_URANGE__", "start_current_range"), ("__MODEL_COST_LB__", "no_cost_lower_bound")),
 )
 
 
@@ -59,15 +65,15 @@ def features(x, p, t, out):
 
 
 @njit(cache=True, inline="always")
-def fuel_at(q, w, p, t):
-    """Lowest fuel rate (l/s) at machine DC power q in the stage's table (w = W[k]); +inf
+def fuel_at(q, w, p, t, col):
+    """Lowest fuel rate (l/s) at machine DC power q in the stage's table at offset w[col]; +inf
     outside it, beyond the dissipable surplus, or in a cell next to an inadmissible node."""
     top = w[Q_HI]
     if q > top + p[P_SURPLUS]:
         return np.inf
     n = p[P_TABLE_N]
     if q >= top:                       # the top node exactly (its own value, not a neighbour's)
-        return t[int(w[T_OFF] + n - 1.0)]
+        return t[int(w[col] + n - 1.0)]
     pos = (q - w[Q_LO]) * w[Q_INV_DQ]
     if pos < 0.0:
         return np.inf
@@ -75,7 +81,7 @@ def fuel_at(q, w, p, t):
     if m > n - 2.0:
         m = int(n - 2.0)
     f = pos - m
-    j = int(w[T_OFF]) + m
+    j = int(w[col]) + m
     a = t[j]
     b = t[j + 1]
     if f <= 0.0:
@@ -92,13 +98,52 @@ def cost(k, F, i, u, w, p, t):
     if u < F[1, i] or u > F[2, i]:
         return np.inf
     q = F[0, i] * u - p[P_R] * u * u - p[P_AUX]
-    fr = fuel_at(q, w, p, t)
+    fr = fuel_at(q, w, p, t, T_OFF)
     return (fr + p[P_BETA] * u * u * 1e-5) * p[P_DT]
 
 
-def build_parameters(bus, demand, dt_s: float, beta: float, surplus_W: float):
-    """Parameter vector P, tables T (OCV, then one fuel table per stage) and exogenous W of the
-    model for a parallel bus and its per-stage demand (``powertrain.parallel_demand``)."""
+# --- engine start cost: layer y = engine state (0 off, 1 on), second control v = command ------
+# Off: no fuel, no engine torque (table at T_OFF); on: the engine runs, delivering torque or
+# idling with the clutch open at its idle rate (table at T_ON). A start (y = 0, v = 1) costs
+# P_START litres. The next engine state is the command.
+
+@njit(cache=True, inline="always")
+def start_cost(k, F, i, y, u, v, w, p, t):
+    if u < F[1, i] or u > F[2, i]:
+        return np.inf
+    q = F[0, i] * u - p[P_R] * u * u - p[P_AUX]
+    on = v > 0.5
+    fr = fuel_at(q, w, p, t, T_ON if on else T_OFF)
+    start = p[P_START] if (on and y < 0.5) else 0.0
+    return (fr + p[P_BETA] * u * u * 1e-5) * p[P_DT] + start
+
+
+@njit(cache=True, inline="always")
+def start_next(k, F, i, y, u, v, w, p, t):
+    return 1.0 if v > 0.5 else 0.0
+
+
+@njit(cache=True, inline="always")
+def start_class(k, F, i, u, v, w, p, t):
+    """1: engine off (cost and next state the same from both layers); 2: on (a start from off)."""
+    return 2 if v > 0.5 else 1
+
+
+@njit(cache=True, inline="always")
+def start_current_range(k, F, i, y, v, w, p, t):
+    return F[1, i], F[2, i]
+
+
+@njit(cache=True, inline="always")
+def no_cost_lower_bound(k, F, i, y, ua, ub, v, w, p, t):
+    return -np.inf
+
+
+def build_parameters(bus, demand, dt_s: float, beta: float, surplus_W: float, start_cost_L: float | None = None):
+    """Parameter vector P, tables T (OCV, then the fuel tables per stage) and exogenous W of the
+    model for a parallel bus and its per-stage demand (``powertrain.parallel_demand``).
+    ``start_cost_L`` None: one table per stage, engine on only when it must (``cost``); a
+    number: the off and the on table per stage and that start cost (``start_cost``)."""
     from .powertrain import best_gear, power_range_W
 
     b = bus.battery
@@ -121,7 +166,9 @@ def build_parameters(bus, demand, dt_s: float, beta: float, surplus_W: float):
     N = lo.size
     q = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, TABLE_POINTS)[None, :]
     q[:, -1] = hi                          # the top node exactly (engine off, electric drive)
-    fuel, _ = best_gear(bus, demand, q)
-    W = np.column_stack([lo, (TABLE_POINTS - 1) / (hi - lo), hi,
-                         OCV_TABLE_POINTS + TABLE_POINTS * np.arange(N, dtype=float)])
-    return P, np.concatenate([ocv, fuel.ravel()]), W
+    P[P_START] = 0.0 if start_cost_L is None else start_cost_L
+    modes = (None,) if start_cost_L is None else (0, 1)
+    fuel = [best_gear(bus, demand, q, m)[0].ravel() for m in modes]
+    offs = [OCV_TABLE_POINTS + TABLE_POINTS * (np.arange(N, dtype=float) + N * c) for c in range(len(modes))]
+    W = np.column_stack([lo, (TABLE_POINTS - 1) / (hi - lo), hi, offs[0], offs[-1]])
+    return P, np.concatenate([ocv, *fuel]), W

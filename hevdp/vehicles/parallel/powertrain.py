@@ -104,11 +104,15 @@ class OperatingPoints:
     engine_torque_Nm: np.ndarray
     engine_speed_rpm: np.ndarray
     brake_torque_in_Nm: np.ndarray   # braking torque at the gearbox input equivalent (>= 0)
-    engine_on: np.ndarray
+    engine_on: np.ndarray            # running (delivering torque, or idling when commanded on)
     fuel_L_per_s: np.ndarray
 
 
-def operating_points(bus: ParallelBus, dem: ParallelDemand, gear: int, q_W: np.ndarray) -> OperatingPoints:
+def operating_points(bus: ParallelBus, dem: ParallelDemand, gear: int, q_W: np.ndarray,
+                     engine: int | None = None) -> OperatingPoints:
+    """``engine``: None, the engine runs when it must and is off otherwise (no start cost);
+    0: it is off (only the points without engine torque); 1: it is on, delivering torque or
+    idling with the clutch open at its idle rate (the layered DP with start costs)."""
     q = q_W if np.ndim(q_W) == 2 else np.asarray(q_W, dtype=float)[:, None]
     tm = machine_torque_Nm(dem, gear, q)
     t_in = dem.shaft_torque_Nm[:, gear][:, None]
@@ -122,14 +126,17 @@ def operating_points(bus: ParallelBus, dem: ParallelDemand, gear: int, q_W: np.n
     fits = (n >= e.idle_speed_rpm - 1e-9) & (n <= e.max_speed_rpm + 1e-9) & (te <= e.max_torque_Nm(n) + 1e-9)
     with np.errstate(invalid="ignore"):
         fuel_on = e.fuel_rate_L_per_s(n, np.maximum(te, 0.0))
-    fuel = np.where(on & fits, fuel_on, np.where(off | brake, 0.0, np.inf))
+    idle = float(e.fuel_rate_L_per_s(e.idle_speed_rpm, 0.0)) if engine == 1 else 0.0
+    fuel = np.where(on & fits, np.inf if engine == 0 else fuel_on, np.where(off | brake, idle, np.inf))
     fuel = np.where(np.isnan(tm), np.inf, fuel)
-    return OperatingPoints(tm, np.where(on, te, 0.0), np.where(on, n, 0.0), np.where(brake, -te, 0.0), on, fuel)
+    running = on if engine is None else np.broadcast_to(np.asarray(engine == 1), q.shape)
+    speed = np.where(on, n, e.idle_speed_rpm if engine == 1 else 0.0)
+    return OperatingPoints(tm, np.where(on, te, 0.0), speed, np.where(brake, -te, 0.0), running, fuel)
 
 
-def best_gear(bus: ParallelBus, dem: ParallelDemand, q_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def best_gear(bus: ParallelBus, dem: ParallelDemand, q_W: np.ndarray, engine: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Lowest fuel rate over the gears at machine DC powers q, and the gear (first on ties)."""
-    fuels = np.stack([operating_points(bus, dem, g, q_W).fuel_L_per_s for g in range(bus.gearbox.n_gears)])
+    fuels = np.stack([operating_points(bus, dem, g, q_W, engine).fuel_L_per_s for g in range(bus.gearbox.n_gears)])
     g = np.argmin(fuels, axis=0)
     return np.take_along_axis(fuels, g[None], axis=0)[0], g
 
