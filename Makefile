@@ -7,7 +7,7 @@ HEVDP  := $(BIN)/hevdp
 # Orange County is not shipped (redistribution terms unclear); use the shared copy if present.
 export HEVDP_CYCLE_PATH ?= $(shell [ -d ../shared/cycles ] && cd ../shared/cycles && pwd)
 
-.PHONY: run test bench setup reproduce reproduce-quick models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop causal clean help
+.PHONY: run test bench setup reproduce reproduce-quick models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop causal architectures clean help
 
 help:
 	@echo "make run        set up .venv and run the reference study (configs/reference.yaml)"
@@ -22,6 +22,7 @@ help:
 	@echo "make sizing-supercap  motor sizes with a supercap (thesis 6.3.3, Tables 6.7/6.8) (long)"
 	@echo "make thermal    battery thermal management (thesis 6.5): Table 6.15, Fig. 6.27 -> results/thermal/"
 	@echo "make start-stop engine start/stop over t_idle,min (thesis 6.6): Figs. 6.29/6.30 -> results/start_stop/"
+	@echo "make architectures  series vs parallel hybrid bus at equal battery -> results/architectures/ (docs/architectures.md)"
 	@echo "make causal     causal strategies (thermostat, ECMS, A-ECMS) against the DP optimum (ch. 3) -> results/causal/"
 	@echo "make reproduce  every chapter-6 study (resumed) and the report beside the thesis -> results/report/ (long)"
 	@echo "make reproduce-quick  the same on coarse grids (minutes) -> results/quick/report/"
@@ -64,6 +65,10 @@ table-6.2: $(STAMP)
 # fuel over the SOC grid spacing 1e-2 ... 3e-5 (boundary-line convergence) -> results/tables/
 convergence: $(STAMP)
 	$(HEVDP) table convergence configs/reference.yaml
+
+# series vs parallel hybrid bus on the three bus cycles at equal battery (docs/architectures.md)
+architectures: $(STAMP)
+	$(HEVDP) run configs/architectures.yaml --out results/architectures --force
 
 periodic: $(STAMP)
 	$(HEVDP) run configs/periodic.yaml --force
