@@ -220,3 +220,17 @@ def test_start_cost_trades_fuel_for_fewer_starts(tmp_path):
     # the objective holds the starts: fuel + starts x start cost, up to the table's interpolation
     for c in (0.002, 0.01):
         assert out[c][2] == pytest.approx(out[c][0] + out[c][1] * c, rel=2e-3)
+
+
+def test_config_errors_name_the_plain_key():
+    """Errors in a vehicle of either architecture name the key without the union's tag, with a
+    hint; an unknown architecture is named."""
+    from hevdp.config.loader import load_scenario
+    from hevdp.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"vehicle\.engine\.idle_sped_rpm: unknown key \(did you mean 'idle_speed_rpm'"):
+        load_scenario(ROOT / "configs" / "parallel_reference.yaml", ["vehicle.engine.idle_sped_rpm=3"])
+    with pytest.raises(ConfigError, match=r"vehicle\.architecture: unknown architecture 'foo'; known: series, parallel"):
+        load_scenario(ROOT / "configs" / "parallel_reference.yaml", ["vehicle.architecture=foo"])
+    with pytest.raises(ConfigError, match=r"vehicle\.gearbox\.ratios: ratios must decrease"):
+        load_scenario(ROOT / "configs" / "parallel_reference.yaml", ["vehicle.gearbox.ratios=[1, 2]"])

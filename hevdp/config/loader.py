@@ -14,7 +14,7 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError
 from ..resources import bundled, bundled_config, reference_vehicle_path
-from .schema import Scenario, VehicleConfig, vehicle_model
+from .schema import ARCHITECTURES, Scenario, VehicleConfig, vehicle_model
 
 
 @dataclass(frozen=True)
@@ -221,19 +221,29 @@ def _resolve_vehicle(raw: dict, scenario_path: Path) -> dict:
 
 
 def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
-    """Field names of the sub-model at ``loc`` (for 'did you mean' hints)."""
+    """Field names of the sub-model at ``loc`` (for 'did you mean' hints; ``loc`` with the
+    vehicle union's architecture tag, as pydantic reports it)."""
     cur: Any = model
     for part in loc[:-1]:
         if isinstance(part, int):
             continue
+        if cur is None and part in ARCHITECTURES:   # the tag of the vehicle union
+            cur = ARCHITECTURES[part]
+            continue
+        if cur is None:
+            return []
         fields = getattr(cur, "model_fields", None)
         if not fields or part not in fields:
             return []
         ann = fields[part].annotation
         cur = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
-        if cur is None:
-            return []
-    return list(getattr(cur, "model_fields", {}).keys())
+    return list(getattr(cur, "model_fields", {}).keys()) if cur is not None else []
+
+
+def _without_tags(loc: tuple) -> tuple:
+    """A validation error's location without the vehicle union's architecture tag
+    (``vehicle.series.battery`` -> ``vehicle.battery``)."""
+    return tuple(p for q, p in enumerate(loc) if not (q > 0 and loc[q - 1] == "vehicle" and p in ARCHITECTURES))
 
 
 def _num(v) -> str:
@@ -252,12 +262,13 @@ def format_validation_error(exc: ValidationError, model: type[BaseModel], origin
     lines = []
     errors = exc.errors()
     for err in errors[:MAX_ERROR_LINES]:
-        loc = tuple(err["loc"])
+        tagged = tuple(err["loc"])
+        loc = _without_tags(tagged)
         dotted = prefix + ".".join(str(p) for p in loc) if loc else (prefix.rstrip(".") or "(top level)")
         etype = err["type"]
         ctx = err.get("ctx", {})
         if etype == "extra_forbidden":
-            allowed = _allowed_keys(model, loc)
+            allowed = _allowed_keys(model, tagged)
             hint = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
             msg = "unknown key" + (f" (did you mean {hint[0]!r}?)" if hint else "")
             if allowed:
@@ -266,6 +277,9 @@ def format_validation_error(exc: ValidationError, model: type[BaseModel], origin
             msg = f"{_MESSAGES[etype](ctx)}, got {_num(err['input'])}"
         elif etype == "finite_number":
             msg = f"must be a finite number, got {_num(err['input'])}"
+        elif etype == "union_tag_invalid":   # vehicle.architecture
+            dotted += ".architecture"
+            msg = f"unknown architecture {ctx.get('tag')!r}; known: {', '.join(ARCHITECTURES)}"
         elif etype == "missing":
             msg = "required key is missing"
         elif etype == "value_error":
