@@ -56,7 +56,7 @@ def comparison_figure(rows: pd.DataFrame, path: Path) -> None:
     ok = rows[rows["feasible"]]
     cycles = list(dict.fromkeys(ok["cycle"]))
     archs = list(dict.fromkeys(ok["architecture"]))
-    fig, axes = plt.subplots(1, 2, figsize=style.size("text", 0.4))
+    fig, axes = plt.subplots(1, 2, figsize=style.size("page", 0.4), layout="constrained")
     w = 0.8 / max(len(archs), 1)
     for a, arch in enumerate(archs):
         sub = ok[ok["architecture"] == arch].set_index("cycle")
@@ -67,8 +67,7 @@ def comparison_figure(rows: pd.DataFrame, path: Path) -> None:
         ax.set_xticks(np.arange(len(cycles)), [style.cycle_name(c) for c in cycles])
         ax.set_ylabel(lab)
     axes[0].legend()
-    fig.suptitle("Series vs parallel hybrid bus, equal battery, fuel-optimal DP")
-    fig.tight_layout()
+    fig.suptitle("Vehicle architectures at equal battery, fuel-optimal DP")
     save(fig, path)
 
 
