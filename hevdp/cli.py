@@ -210,8 +210,13 @@ def plot_models(
     """Component figures: motor efficiency map, OCV, PE and EGU efficiency."""
     from .io.outdir import writable_dir
     from .plots.models import plot_all
+    from .models.series import SeriesBus
+    bus = _bus_for(config, sets)
+    if not isinstance(bus, SeriesBus):   # docs/architectures.md: the figures are the series bus's components
+        raise InputError(f"plot models: {config}: the component figures are those of a series vehicle "
+                         f"(vehicle.architecture: series); see docs/maps.md for the other maps")
     writable_dir(out_dir)
-    for p in plot_all(_bus_for(config, sets), out_dir):
+    for p in plot_all(bus, out_dir):
         err.print(f"wrote {p}")
 
 
