@@ -189,6 +189,18 @@ def adapt() -> int:
     return n
 
 
+@contextmanager
+def adapting():
+    """Around a pass whose blocks call :func:`adapt`: the caller's numba thread count is
+    restored at the end, so that code running after the solve gets the count it had."""
+    import numba
+    outer = numba.get_num_threads()
+    try:
+        yield
+    finally:
+        numba.set_num_threads(outer)
+
+
 def reset() -> None:
     """Forget the last sample (the next :func:`adapt` uses the whole budget)."""
     _LOCAL.__dict__.clear()

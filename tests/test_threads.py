@@ -48,6 +48,7 @@ def test_adapt_drops_a_thread_while_others_are_busy_and_takes_it_back(tmp_path, 
     tick = threads.os.sysconf("SC_CLK_TCK")
     old = numba.get_num_threads()
     threads.reset()
+    numba.set_num_threads(2)
     try:
         with threads.limit(2):
             _fake_stat(stat, 0)
@@ -110,6 +111,7 @@ def test_adapt_sees_a_real_cpu_bound_process():
     old = numba.get_num_threads()
     burner = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     threads.reset()
+    numba.set_num_threads(2)
     try:
         time.sleep(0.3)
         threads.adapt()
@@ -210,3 +212,32 @@ def test_a_sweep_case_runs_within_its_share_of_the_cores():
     row, _ = compute_case(_report_budget, case, ".", 64)
     assert row["budget"] == min(limits.available_cores(), numba.config.NUMBA_NUM_THREADS)
     assert threads.budget() == min(limits.available_cores(), numba.config.NUMBA_NUM_THREADS)   # restored
+
+
+@pytest.mark.skipif(not TWO, reason="needs two numba threads and two cores")
+def test_a_solve_leaves_the_callers_thread_count(monkeypatch):
+    """The count adapt() chose for the blocks of a pass is undone at its end."""
+    import numpy as np
+    import toymodels as toy
+    from hevdp.dp.shift import StageGrids, solve
+
+    seen = []
+
+    def busy(cores, others, cap):    # as if the machine were busy
+        seen.append(numba.get_num_threads())
+        return 1
+    monkeypatch.setattr(threads, "choose", busy)
+    rng = np.random.default_rng(1)
+    p = toy.build_toy_problem(rng.uniform(-1, 1, 20), np.linspace(-1, 1, 9), x0=0.5, x_final=None,
+                              terminal_weight=None, rate=0.03, a=0.2, q=1.0, x_ref=0.4)
+    old = numba.get_num_threads()
+    numba.set_num_threads(2)
+    threads.reset()
+    threads._LOCAL.sample = (-1.0, 0.0, 0.0, 0.0)
+    try:
+        solve(p, StageGrids.full(0.0, 1.0, 0.01, 20))
+        assert len(seen) > 1 and seen[-1] == 1      # the blocks ran on one thread
+        assert numba.get_num_threads() == 2
+    finally:
+        threads.reset()
+        numba.set_num_threads(old)

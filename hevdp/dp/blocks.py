@@ -37,19 +37,20 @@ def backward_in_blocks(n_stages: int, run: Callable[[int, int], tuple]) -> tuple
     hook = STAGE_PROGRESS.get()
     totals: list | None = None
     bad = -1
-    while k_hi > 0:
-        k_lo = max(0, k_hi - size)
-        threads.adapt()
-        t0 = time.perf_counter()
-        *counts, bad = run(k_lo, k_hi)
-        per_stage = (time.perf_counter() - t0) / (k_hi - k_lo)
-        totals = counts if totals is None else [a + b for a, b in zip(totals, counts)]
-        if bad >= 0:
-            break
-        if hook is not None:
-            hook(n_stages - k_lo, n_stages)
-        k_hi = k_lo
-        size = max(1, min(4 * size, int(BLOCK_S / max(per_stage, 1e-9))))
+    with threads.adapting():
+        while k_hi > 0:
+            k_lo = max(0, k_hi - size)
+            threads.adapt()
+            t0 = time.perf_counter()
+            *counts, bad = run(k_lo, k_hi)
+            per_stage = (time.perf_counter() - t0) / (k_hi - k_lo)
+            totals = counts if totals is None else [a + b for a, b in zip(totals, counts)]
+            if bad >= 0:
+                break
+            if hook is not None:
+                hook(n_stages - k_lo, n_stages)
+            k_hi = k_lo
+            size = max(1, min(4 * size, int(BLOCK_S / max(per_stage, 1e-9))))
     if totals is None:  # no stage at all
         return (*run(0, 0)[:-1], -1)
     return (*totals, bad)
