@@ -47,6 +47,21 @@ def _cycle_kinematics(name: str, dt_s: float, repetitions: int):
     return c, stage_kinematics(c.speed_mps, c.grade_percent, c.dt_s)
 
 
+def final_band(sc: Scenario, bus) -> float:
+    """Half-width of the hard final SOC band of a sizing DP: ``solver.soc_final_tolerance``,
+    widened where needed to half the SOC increment of one step of the current grid. A band
+    narrower than one step cannot be hit from every SOC (the states that can meet it form a
+    comb with gaps finer than the SOC grid), so the forward pass of the DP failed at the final
+    standstill for some sizes and not for others: with the small supercap of Table 6.8 (1 A
+    for 1 s is 1.6e-4 of SOC at 18.8 F, the band +-2e-5) feasibility flipped at random with
+    M_max and the S2 bisection ran away (docs/studies.md, supercap). A battery's increment
+    (7e-6 at 40 Ah) is below the band: unchanged there."""
+    u = controls_for(sc, bus)
+    step = float(np.min(np.diff(u))) if u.size > 1 else 0.0
+    half_step = 0.5 * abs(float(bus.battery.soc_increment(step, sc.cycle.dt_s))) * (1.0 + 1e-6)
+    return max(sc.solver.soc_final_tolerance, half_step)
+
+
 def solve_sized(sc: Scenario, base_dir: Path, m_max: float, m_cont: float) -> CaseResult | None:
     """Fuel-optimal DP with motors of (M_max, M_cont); None when infeasible.
 
@@ -62,6 +77,9 @@ def solve_sized(sc: Scenario, base_dir: Path, m_max: float, m_cont: float) -> Ca
     s2 = apply_overrides(sc, {"vehicle.motor.max_torque_Nm": float(m_max),
                               "vehicle.motor.continuous_torque_Nm": float(m_cont)}, origin="motor sizing")
     bus = build_bus(s2.vehicle, base_dir)
+    band = final_band(s2, bus)
+    if band != s2.solver.soc_final_tolerance:
+        s2 = apply_overrides(s2, {"solver.soc_final_tolerance": band}, origin="final SOC band of the current grid")
     c, kin = _cycle_kinematics(s2.cycle.names[0], s2.cycle.dt_s, s2.cycle.repetitions)
     ratios = [None] if z.gear2_factor == 1.0 else [bus.drive.gear_ratio, bus.drive.gear_ratio * z.gear2_factor]
     u_nom = s2.vehicle.motor.nominal_voltage_V
@@ -233,7 +251,8 @@ def motors_case(case: Case, base_dir: Path):
         "i_rms_A": float(np.sqrt(np.mean(s2.battery_current_A ** 2))),
         "p_loss_storage_W": float(np.mean(s2.battery_loss_W)),
         "i_rms_A_at_s1": float(np.sqrt(np.mean(i ** 2))), "p_loss_storage_W_at_s1": float(np.mean(sig.battery_loss_W)),
-        "storage_resistance_ohm": fin.bus.battery.resistance_ohm, "fuel_L": fin.fuel_L,
+        "storage_resistance_ohm": fin.bus.battery.resistance_ohm, "soc_final_tolerance": final_band(sc, fin.bus),
+        "fuel_L": fin.fuel_L,
         "fuel_L_at_s2": res2.fuel_L, "winding_max_C": tw_max, "rest_max_C": float(tr.max()),
         "motor_mean_loss_W": mean_loss, "cooling_power_W": cool, "thermal_ok": ok,
         "dp_runs": len(memo), "feasible": True,   # distinct sizes solved by the searches
