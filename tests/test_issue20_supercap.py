@@ -3,6 +3,8 @@ low supercap voltage costs in the DP (6.3.3)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from hevdp.models.series import evaluate, traction_demand
 from hevdp.models.vehicle import stage_kinematics
 
 SPEEDS = np.linspace(1.0, 10000.0, 20001)
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("r", [0.5, 0.8, 1.1])
@@ -88,3 +91,53 @@ def test_supercap_size_with_voltage_never_below_without(tmp_path):
         sc = apply_overrides(ls.scenario, {"study.motors.voltage_dependent": vd}, origin="test")
         sizes[vd], _ = _bisect(lambda m: solve_sized(sc, ls.base_dir, m, m / 1.5) is not None, 50.0, 1200.0, 10.0)
     assert sizes[True] >= sizes[False] - 10.0
+
+
+def test_final_band_holds_a_current_step_from_every_soc(bus):
+    """The final SOC band of a sizing DP can be met from any SOC one stage away by a current of
+    the grid (else the states that can meet it are a comb finer than the SOC grid and the DP's
+    feasibility flips at random with the motor size); a battery's band is the configured one."""
+    from hevdp.config.loader import apply_overrides, load_scenario
+    from hevdp.studies.common import build_bus
+    from hevdp.studies.fuel_optimal import controls_for
+    from hevdp.studies.sizing_motors import final_band
+
+    ls = load_scenario(ROOT / "configs" / "sizing_motors_supercap_min.yaml")
+    assert final_band(ls.scenario, bus) == ls.scenario.solver.soc_final_tolerance   # 40 Ah battery
+    rng = np.random.default_rng(0)
+    for c_F in (5.0, 18.8, 51.0):
+        sc = apply_overrides(ls.scenario, {"vehicle.supercap.capacitance_F": c_F}, origin="test")
+        b = build_bus(sc.vehicle, ls.base_dir)
+        band = final_band(sc, b)
+        shift = b.battery.soc_increment(controls_for(sc, b), sc.cycle.dt_s)
+        x = rng.uniform(0.85 - shift.max(), 0.85 - shift.min(), 2000)   # SOCs one stage away from the band
+        miss = np.min(np.abs(x[:, None] + shift[None, :] - 0.85), axis=1)
+        assert np.all(miss <= band)
+        assert band >= sc.solver.soc_final_tolerance
+
+
+def test_small_supercap_feasibility_is_monotone_in_the_motor_size(tmp_path):
+    """Table 6.8's S2 bisection assumes that a larger motor stays feasible. With a small
+    supercap (18.8 F: one 2 A step moves the SOC by 3e-4, the configured band is +-2e-5) the
+    final band once made feasibility flip with M_max and with the grid (Orange County's S2
+    search ran away to 2079 Nm). 300-s Braunschweig cut, two coarse grids: above the first
+    feasible size every size is feasible, and each size's outcome is the same on both grids."""
+    from hevdp.config.loader import apply_overrides, load_scenario
+    from hevdp.studies.sizing_motors import solve_sized
+
+    from conftest import braunschweig_head
+
+    cut = braunschweig_head(300, tmp_path)
+    sizes = [300.0, 450.0, 600.0, 800.0, 900.0, 1000.0, 1200.0, 1500.0, 2400.0]
+    for vd in (False, True):
+        outcome = []
+        for ds, di in ((2e-3, 2.0), (5e-3, 5.0)):
+            ls = load_scenario(ROOT / "configs" / "sizing_motors_supercap_min.yaml",
+                               overrides=[f"cycle.name={cut}", f"solver.soc_step={ds}", f"solver.current_step_A={di}"])
+            sc = apply_overrides(ls.scenario, {"study.motors.voltage_dependent": vd,
+                                               "vehicle.supercap.capacitance_F": 18.8}, origin="test")
+            ok = [solve_sized(sc, ls.base_dir, m, m / 1.5) is not None for m in sizes]
+            assert not ok[0] and ok[-1], (vd, ds, ok)     # the sizes bracket the least one
+            assert all(ok[ok.index(True):]), (vd, ds, ok)
+            outcome.append(ok)
+        assert outcome[0] == outcome[1], (vd, outcome)
