@@ -4,8 +4,7 @@ a pass that cannot fit (``hevdp.limits.require_memory``, exit code 2).
 
 * one-state engine (``shift``): cost-to-go N+1 x (n+1) float64 and two boundary lines;
 * two-state engine (``shift2``): N+1 x layers x (n+1) float64, boundary lines per layer, and
-  the stage kernel's scratch (admissible-range flags, the branch-and-bound tables);
-* general engine (``grid``): N+1 x discrete values x grid nodes float64.
+  the stage kernel's scratch (admissible-range flags, the branch-and-bound tables).
 
 Transitions are the (state, control) pairs of one backward pass on the full grid, an upper
 bound of what the kernels evaluate (they skip inadmissible controls).
@@ -46,10 +45,6 @@ def shift2_bytes(n_stages: int, n_layers: int, n_nodes: int, n_u: int, n_v: int,
     return cost_to_go + flags + scratch + bb
 
 
-def grid_bytes(n_stages: int, n_discrete: int, n_nodes: int) -> int:
-    return F8 * (n_stages + 1) * n_discrete * n_nodes
-
-
 def estimate(problem, n_nodes: int) -> tuple[int, int, str]:
     """(bytes, transitions per pass, description) of a one- or two-state problem on a grid of
     ``n_nodes`` shift-state nodes per stage."""
@@ -69,9 +64,3 @@ def check_problem(problem, n_nodes: int, hint: str = GENERIC_HINT) -> None:
     """Refuse (``SizeError``) a pass whose arrays cannot fit in the available memory."""
     nbytes, transitions, shape = estimate(problem, n_nodes)
     require_memory(nbytes, f"the DP ({shape}, {transitions:.3g} transitions per pass)", hint)
-
-
-def check_grid(n_stages: int, n_discrete: int, n_nodes: int, hint: str = GENERIC_HINT) -> None:
-    nbytes = grid_bytes(n_stages, n_discrete, n_nodes)
-    require_memory(nbytes, f"the DP ({n_stages} stages x {n_discrete} x {n_nodes:,} nodes)", hint)
-
