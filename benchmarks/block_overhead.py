@@ -15,32 +15,32 @@ from hevdp.studies.common import build_bus
 from hevdp.models.series import traction_demand
 from hevdp.models.vehicle import stage_kinematics
 from hevdp.studies.soc_problem import build_soc_problem, control_grid
-from hevdp.dp import blocks, shift
+from hevdp.dp import blocks, core, onestate
 
 v, base = load_vehicle(); bus = build_bus(v, base)
 c = cyc.load_cycle(str(cycle_file("braunschweig")), dt_s=1.0)
 dem = traction_demand(bus, stage_kinematics(c.speed_mps, c.grade_percent, c.dt_s))
 prob = build_soc_problem(bus, dem, control_grid(-120, 480, 0.5), 0.85, 0.85, 2e-5, 1.0, soc_bounds=(0.4, 0.9))
-grids = shift.StageGrids.full(0.4, 0.9, 1e-3, prob.n_stages)
+grids = core.StageGrids.full(0.4, 0.9, 1e-3, prob.n_stages)
 calls = []
 orig = blocks.backward_in_blocks
 def counting(n, run):
     def r(lo, hi):
         calls.append((lo, hi)); return run(lo, hi)
     return orig(n, r)
-shift.backward_in_blocks = counting
-shift.backward_pass(prob, grids)  # warm (kernel load)
+onestate.backward_in_blocks = counting
+onestate.backward_pass(prob, grids)  # warm (kernel load)
 calls.clear()
-t = time.perf_counter(); J, BL, BH, tr, bad = shift.backward_pass(prob, grids); tp = time.perf_counter() - t
+t = time.perf_counter(); J, BL, BH, tr, bad = onestate.backward_pass(prob, grids); tp = time.perf_counter() - t
 nblocks = len(calls)
-k = shift._kernels(prob)
-S, U, W, P, T = shift._arrays(prob)
-JR = np.zeros((prob.n_stages, 2), dtype=np.int64); JR[:, 1] = U.shape[0] - 1
-g0 = np.ascontiguousarray(grids.g0)
+k = onestate.kernels(prob)
+model, P, T = onestate._model(prob)
+JR = np.zeros((prob.n_stages, 2), dtype=np.int64); JR[:, 1] = model[1].shape[0] - 1
+grid = grids.kernel_grid()
 best = 1e9
 for rep in range(5):
     t = time.perf_counter()
     for _ in range(200):
-        k.backward(S, U, W, P, T, prob.n_features, g0, grids.d, grids.n, J, BL, BH, shift.BISECT_ITERS, JR, 5, 5)
+        k.backward(model, P, T, grid, (J, BL, BH), core.BISECT_ITERS, JR, 5, 5)
     best = min(best, (time.perf_counter() - t) / 200)
 print(f"pass {tp:.2f} s wall, {nblocks} blocks; one empty call {best*1e6:.1f} us; overhead {nblocks*best/tp*100:.4f} % of the pass")

@@ -51,27 +51,26 @@ class NumpySolution:
 
 def features(x: np.ndarray, P: np.ndarray, T: np.ndarray):
     """(U_oc, most negative admissible current, largest admissible current) per state."""
-    n = int(P[sd.P_OCV_N])
+    n = T.ocv.size
     # _ocv: linear in a table uniform in SOC, clamped at both ends
-    uoc = np.interp(x * P[sd.P_OCV_INV_DSOC], np.arange(n, dtype=float), T[:n])
-    r = P[sd.P_R]
-    imin = -np.minimum(P[sd.P_IMAX_CH], np.maximum((P[sd.P_UOCMAX] - uoc) / r, 0.0))
-    imax = np.minimum(P[sd.P_IMAX_DIS], np.maximum((uoc - P[sd.P_UMIN]) / r, 0.0))
+    uoc = np.interp(x * (n - 1), np.arange(n, dtype=float), T.ocv)
+    r = P.r
+    imin = -np.minimum(P.imax_ch, np.maximum((P.uocmax - uoc) / r, 0.0))
+    imax = np.minimum(P.imax_dis, np.maximum((uoc - P.umin) / r, 0.0))
     return uoc, imin, imax
 
 
 def stage_cost(uoc, imin, imax, U, w, P, T) -> np.ndarray:
     """Stage cost (n_states x n_controls), +inf where infeasible: ``series_dp.soc_cost``."""
     u = U[None, :]
-    pb = uoc[:, None] * u - P[sd.P_R] * (u * u)
+    pb = uoc[:, None] * u - P.r * (u * u)
     pg = np.maximum(w[0] - pb, 0.0)
-    pos = np.minimum(pg * P[sd.P_FUEL_INV_DP], P[sd.P_FUEL_N] - 1.000001)
+    pos = np.minimum(pg * P.fuel_inv_dp, T.fuel.size - 1.000001)
     m = pos.astype(np.int64)  # pos >= 0: truncation = floor
-    j = int(P[sd.P_FUEL_OFF]) + m
-    t0 = T[j]
-    fr = t0 + (pos - m) * (T[j + 1] - t0)
-    c = (fr + P[sd.P_BETA] * (u * u) * 1e-5) * P[sd.P_DT]
-    ok = (u >= imin[:, None]) & (u <= imax[:, None]) & (pb <= w[1]) & (pg <= P[sd.P_EGU_MAX])
+    t0 = T.fuel[m]
+    fr = t0 + (pos - m) * (T.fuel[m + 1] - t0)
+    c = (fr + P.beta * (u * u) * 1e-5) * P.dt
+    ok = (u >= imin[:, None]) & (u <= imax[:, None]) & (pb <= w[1]) & (pg <= P.egu_max)
     return np.where(ok, c, INF)
 
 

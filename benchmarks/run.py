@@ -79,7 +79,7 @@ def short_problem(prob, stages: int = 10):
     is infeasible in so few stages)."""
     import dataclasses
 
-    from hevdp.dp.shift import StageGrids, solve
+    from hevdp.dp import StageGrids, solve
     from hevdp.errors import InfeasibleError
 
     p = dataclasses.replace(prob, shift=prob.shift[:stages], exo=prob.exo[:stages])
@@ -93,7 +93,7 @@ def short_problem(prob, stages: int = 10):
 
 def warm_up(prob) -> float:
     """Solve a 10-stage cut of ``prob`` once: loads (or compiles) the kernels. Returns seconds."""
-    from hevdp.dp.shift import StageGrids, solve
+    from hevdp.dp import StageGrids, solve
 
     t = time.perf_counter()
     p = short_problem(prob)
@@ -132,15 +132,16 @@ def engine_identity(prob) -> dict:
     import hashlib
 
     out = {}
-    for rel in ("hevdp/dp/template_shift.py", "hevdp/dp/shift.py", "hevdp/models/series_dp.py"):
+    for rel in ("hevdp/dp/template_onestate.py", "hevdp/dp/template_common.py", "hevdp/dp/onestate.py",
+                "hevdp/models/series_dp.py"):
         try:
             out[rel] = hashlib.sha256((ROOT / rel).read_bytes()).hexdigest()[:12]
         except OSError:
             pass
     try:
-        from hevdp.dp.shift import _kernels
+        from hevdp.dp.onestate import kernels
 
-        out["kernel_module"] = _kernels(prob).__name__
+        out["kernel_module"] = kernels(prob).__name__
     except Exception:  # private helper; identity is informative only
         pass
     return out
@@ -163,7 +164,7 @@ def peak_rss_MB() -> float:
 
 # --------------------------------------------------------------------------- workers
 def worker_idp(args) -> dict:
-    from hevdp.dp.shift import solve_idp
+    from hevdp.dp import solve_idp
 
     prob = build_problem(args.cycle)
     warm = warm_up(prob)
@@ -205,7 +206,7 @@ def comparison_problem(prob, final: str):
 
 
 def worker_full(args, dsoc: float, di: float, repeat: int = 1, final: str = "band") -> dict:
-    from hevdp.dp.shift import StageGrids, solve
+    from hevdp.dp import StageGrids, solve
 
     prob = comparison_problem(build_problem(args.cycle, di), final)
     warm = warm_up(prob)
@@ -261,7 +262,7 @@ def worker_startup(args) -> dict:
     """What a second hevdp process pays before its first result: import, build, 10-stage solve."""
     t0 = time.perf_counter()
     import hevdp  # noqa: F401
-    from hevdp.dp.shift import StageGrids, solve
+    from hevdp.dp import StageGrids, solve
 
     t1 = time.perf_counter()
     prob = build_problem(args.cycle)

@@ -14,7 +14,7 @@ import pytest
 from hevdp import cycles as cyc
 from hevdp.causal import kernel as kn
 from hevdp.causal import strategies as cs
-from hevdp.dp.shift import StageGrids, backward_pass, solve
+from hevdp.dp import StageGrids, backward_pass, solve
 from hevdp.models.series import evaluate, traction_demand
 from hevdp.models.vehicle import stage_kinematics
 from hevdp.studies.soc_problem import build_soc_problem, control_grid
@@ -144,8 +144,8 @@ def test_ecms_dis_ch_bisection_meets_soc_target(bus, demands):
 def _dp_hamiltonian(prob, sol, Jext, k, x):
     """c_j + J_{k+1}(x + S_j) per control as the engine interpolates it (inf: inadmissible)."""
     g = sol.grids
-    F = np.empty((prob.n_features, 1))
-    col = np.empty(prob.n_features)
+    F = np.empty((prob.model.n_features, 1))
+    col = np.empty(prob.model.n_features)
     from hevdp.models import series_dp as sd
     sd.soc_features(x, prob.params, prob.tables, col)
     F[:, 0] = col

@@ -1,11 +1,10 @@
-"""Tests of the shift DP engine (hevdp.dp.shift, template_shift, codegen) on the bus model and
+"""Tests of the one-state DP engine (hevdp.dp.onestate, template_onestate, codegen) on the bus model and
 on a second, non-bus model (tests/toymodels.py: an energy buffer), which shows the engine is
 generic: exhaustive enumeration on tiny problems, a plain-numpy reference recursion on random
 problems, infeasibility, final-state handling, IDP, grid convergence and a rule-based bound."""
 
 from __future__ import annotations
 
-import importlib
 import itertools
 import sys
 from dataclasses import replace
@@ -18,7 +17,7 @@ from numba import njit
 import toymodels as toy
 from conftest import slice_demand
 from hevdp.dp import codegen
-from hevdp.dp.shift import StageGrids, solve, solve_idp
+from hevdp.dp import StageGrids, solve, solve_idp
 from hevdp.errors import InfeasibleError
 from hevdp.models import series_dp as sd
 from hevdp.studies.soc_problem import build_soc_problem, control_grid
@@ -43,9 +42,7 @@ def one_thread():
 
 
 def model_functions(problem):
-    mod = importlib.import_module(problem.functions.module)
-    names = dict(problem.functions.names)
-    return getattr(mod, names["__MODEL_FEATURES__"]), getattr(mod, names["__MODEL_COST__"])
+    return problem.model.features, problem.model.cost
 
 
 def brute_force(problem, grids):
@@ -55,7 +52,7 @@ def brute_force(problem, grids):
     Returns (best cost, best control index sequence, number of feasible sequences)."""
     feat, cost = model_functions(problem)
     S, U, W = problem.shift, problem.controls, problem.exo
-    P, T, nf = problem.params, problem.tables, problem.n_features
+    P, T, nf = problem.params, problem.tables, problem.model.n_features
     N = problem.n_stages
     slack = EPS_INDEX * grids.d
 
@@ -90,7 +87,7 @@ def brute_force(problem, grids):
 
 def raw_backward(problem, grids):
     """The engine's backward pass alone: the cost-to-go arrays Jext (N+1, n+1)."""
-    from hevdp.dp.shift import backward_pass
+    from hevdp.dp import backward_pass
 
     Jext, BL, BH, _, bad = backward_pass(problem, grids)
     return Jext, BL, BH, bad
@@ -424,9 +421,9 @@ def thermostat(problem, p_on_W=60e3, soc_on=0.85):
     x = problem.x0
     X, L = [x], []
     for k in range(problem.n_stages):
-        c, u_oc = _bus_stage_costs(k, x, U, W, P, T, problem.n_features)
+        c, u_oc = _bus_stage_costs(k, x, U, W, P, T, problem.model.n_features)
         target = p_on_W if x < soc_on else 0.0
-        pg = np.maximum(W[k, 0] - (u_oc * U - P[sd.P_R] * U * U), 0.0)
+        pg = np.maximum(W[k, 0] - (u_oc * U - P.r * U * U), 0.0)
         score = np.where(np.isfinite(c), np.abs(pg - target), np.inf)
         j = int(np.argmin(score))
         if not np.isfinite(c[j]):
@@ -466,10 +463,10 @@ def test_load_kernels_caches_module_and_writes_file(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(moddir))
     monkeypatch.setenv("HEVDP_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(codegen, "_LOADED", {})
-    fns = codegen.ModelFunctions("toy_fresh_model", toy.FUNCTIONS.names)
-    m1 = codegen.load_kernels("template_shift", fns)
+    fns = codegen.ModelFunctions("toy_fresh_model", tuple((ph, name) for ph, _, name in toy.MODEL.functions(False).names))
+    m1 = codegen.load_kernels("template_onestate", fns)
     try:
-        files = list((tmp_path / "cache" / "kernels").glob("hevdp_kernel_template_shift_*.py"))
+        files = list((tmp_path / "cache" / "kernels").glob("hevdp_kernel_template_onestate_*.py"))
         assert len(files) == 1
         text = files[0].read_text()
         assert "from toy_fresh_model import toy_features as MODEL_FEATURES" in text
@@ -477,7 +474,7 @@ def test_load_kernels_caches_module_and_writes_file(tmp_path, monkeypatch):
         assert "__MODEL_" not in text
         assert Path(m1.__file__).resolve() == files[0].resolve()
         mtime = files[0].stat().st_mtime_ns
-        m2 = codegen.load_kernels("template_shift", fns)
+        m2 = codegen.load_kernels("template_onestate", fns)
         assert m2 is m1
         assert files[0].stat().st_mtime_ns == mtime
         assert hasattr(m1, "backward") and hasattr(m1, "forward")
@@ -488,10 +485,10 @@ def test_load_kernels_caches_module_and_writes_file(tmp_path, monkeypatch):
 
 def test_load_kernels_name_changes_with_model():
     """Different bound functions give a different kernel module."""
-    a = codegen.load_kernels("template_shift", toy.FUNCTIONS)
-    b = codegen.load_kernels("template_shift", sd.FUNCTIONS)
+    a = codegen.load_kernels("template_onestate", toy.MODEL.functions(False))
+    b = codegen.load_kernels("template_onestate", sd.SOC.functions(False))
     assert a is not b and a.__name__ != b.__name__
-    assert codegen.load_kernels("template_shift", toy.FUNCTIONS) is a
+    assert codegen.load_kernels("template_onestate", toy.MODEL.functions(False)) is a
 
 
 @pytest.mark.usefixtures("one_thread")

@@ -37,7 +37,7 @@ def test_unit_bound_holds_for_a_known_unit(bus, braunschweig):
     L/s (k = 1) must admit k = 1; rows it produced with the fuel term scaled by 1000 (the
     objective of a 'g/s-like' unit, i.e. beta / 1000 here) must admit k = 1000 as well."""
     from conftest import slice_demand
-    from hevdp.dp.shift import StageGrids, solve
+    from hevdp.dp import StageGrids, solve
     from hevdp.models import aging
     from hevdp.models.series import evaluate
     from hevdp.studies.soc_problem import build_soc_problem, control_grid
@@ -67,13 +67,12 @@ def test_dp_objective_is_litres_plus_current_weight(short_problem, bus, braunsch
     component models, not the kernel's table) plus beta * sum(I^2 dt) * 1e-5 (eq. 6.4)."""
     import dataclasses
     from conftest import slice_demand
-    from hevdp.dp.shift import StageGrids, solve
+    from hevdp.dp import StageGrids, solve
     from hevdp.models import series_dp as sd
     from hevdp.models.series import evaluate
 
     beta = 0.3
-    P = short_problem.params.copy()
-    P[sd.P_BETA] = beta
+    P = short_problem.params._replace(beta=beta)
     prob = dataclasses.replace(short_problem, params=P)
     sol = solve(prob, StageGrids.full(0.0, 1.0, 1e-3, prob.n_stages))
     sig = evaluate(bus, slice_demand(braunschweig[1], 0, 300), sol.x, sol.control)

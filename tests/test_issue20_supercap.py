@@ -44,7 +44,7 @@ def test_dp_keeps_the_supercap_voltage_where_the_motors_need_it(bus, braunschwei
     with the floor (the envelope as a constraint on state and control) it never does."""
     import dataclasses
 
-    from hevdp.dp.shift import StageGrids, solve
+    from hevdp.dp import StageGrids, solve
     from hevdp.config.loader import load_vehicle
     from hevdp.models.supercap import Supercap
     from hevdp.studies.soc_problem import build_soc_problem, control_grid

@@ -1,4 +1,4 @@
-"""The two-state shift engine (hevdp.dp.shift2) on a toy model and the bus studies of thesis
+"""The layered engine (hevdp.dp.layered) on a toy model and the bus studies of thesis
 6.5 (battery temperature) and 6.6 (engine start/stop), on short cycle slices and coarse grids."""
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import toymodels2 as toy
 
-from hevdp.dp import shift, shift2
-from hevdp.dp.shift import StageGrids
-from hevdp.dp.shift2 import LayerGrid, Shift2Problem
+from hevdp.dp import core, layered, onestate
+from hevdp.dp import StageGrids
+from hevdp.dp.layered import LayerGrid, LayeredProblem
 from hevdp.errors import InfeasibleError
 from hevdp.models import battery_thermal as bt
 from hevdp.studies.multistate import build_startstop_problem, build_thermal_problem
@@ -24,15 +24,21 @@ from conftest import slice_demand
 
 
 def toy_problem(N, U, V, demand, layers, discrete, x_final=0.5, x_tol=1e-9, rate=1 / 16, y0=0.0,
-                y_bounds=None, y_final_band=None, **kw) -> Shift2Problem:
+                y_bounds=None, y_final_band=None, **kw) -> LayeredProblem:
     U = np.asarray(U, float)
-    return Shift2Problem(
-        functions=toy.FUNCTIONS, controls=U, controls2=np.asarray(V, float),
+    return LayeredProblem(
+        model=toy.MODEL, controls=U, controls2=np.asarray(V, float),
         shift=np.broadcast_to(-rate * U, (N, U.size)).copy(), exo=np.asarray(demand, float).reshape(N, 1),
-        params=toy.params(discrete=discrete, **kw), tables=np.zeros(1), n_features=1, layers=layers,
+        params=toy.params(discrete=discrete, **kw), tables=np.zeros(1), layers=layers,
         x0=0.5, y0=y0, x_bounds=(0.0, 1.0),
         y_bounds=y_bounds if y_bounds is not None else (layers.y0, layers.y0 + layers.dy * (layers.n - 1)),
-        x_final=x_final, x_final_tol=x_tol, y_final_band=y_final_band, discrete=discrete)
+        x_final=x_final, x_final_tol=x_tol, y_final_band=y_final_band, discrete=discrete,
+        cost_lower_bound=False)
+
+
+def promise(p: LayeredProblem, **kw) -> LayeredProblem:
+    """The problem with other promises of its model (y_next_independent_of_x, ...)."""
+    return replace(p, model=replace(p.model, **kw))
 
 
 def assert_same_backward(fast, slow, min_finite: int = 1) -> None:
@@ -44,7 +50,7 @@ def assert_same_backward(fast, slow, min_finite: int = 1) -> None:
     assert np.isfinite(fast[0][0]).sum() >= min_finite
 
 
-def brute_force(p: Shift2Problem):
+def brute_force(p: LayeredProblem):
     """Exact enumeration of all control sequences with the plain-Python twin of the model."""
     N = p.n_stages
     lo, hi = p.y_bounds
@@ -82,7 +88,7 @@ def test_discrete_layers_equal_brute_force(seed):
     assert np.isfinite(best) and count > 1
     grids = StageGrids.full(0.5 - 12 / 16, 0.5 + 12 / 16, 1 / 16, N)
     grids = StageGrids(np.full(N + 1, 0.5 - 8 / 16), 1 / 16, 17)
-    sol = shift2.solve(p, grids)
+    sol = layered.solve(p, grids)
     assert sol.cost == pytest.approx(best, rel=1e-12, abs=1e-12)
     assert sol.y[-1] in (0.0, 1.0) and abs(sol.x[-1] - 0.5) < 1e-9
 
@@ -96,7 +102,7 @@ def test_continuous_layers_not_below_brute_force_and_close():
                     False, x_final=None, y0=0.5, y_final_band=(0.0, 1.0), g=0.05, h=0.2)
     best, count = brute_force(p)
     assert np.isfinite(best) and count > 10
-    sol = shift2.solve(p, StageGrids(np.full(N + 1, 0.5 - 12 / 16), 1 / 16, 25))
+    sol = layered.solve(p, StageGrids(np.full(N + 1, 0.5 - 12 / 16), 1 / 16, 25))
     assert sol.cost >= best - 1e-9
     assert sol.cost <= best * 1.05 + 1e-9
     assert np.all((sol.y >= -1e-12) & (sol.y <= 2.0 + 1e-12)) and 0.0 <= sol.y[-1] <= 1.0 + 1e-12
@@ -110,11 +116,11 @@ def test_parallel_kernel_equals_single_thread():
     p = toy_problem(N, np.linspace(-3, 3, 13), [0.0, 0.5, 1.0], rng.uniform(-2, 3, N), LayerGrid(0.0, 0.5, 5),
                     False, x_final=None, y0=1.0, rate=1 / 300, g=0.01, h=0.3)
     grids = StageGrids.full(0.0, 1.0, 1 / 600, N)   # 601 nodes: three blocks
-    J_par = shift2.backward_pass(p, grids)[0]
+    J_par = layered.backward_pass(p, grids)[0]
     old = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
-        J_ser = shift2.backward_pass(p, grids)[0]
+        J_ser = layered.backward_pass(p, grids)[0]
     finally:
         numba.set_num_threads(old)
     assert np.array_equal(J_par, J_ser)
@@ -128,9 +134,9 @@ def test_single_layer_equals_one_state_engine(bus, braunschweig):
     U = control_grid(-120.0, 480.0, 4.0)
     sur = 4.0 * bus.battery.ocv_max_V
     grids = StageGrids.full(0.0, 1.0, 0.005, 200)
-    one = shift.solve(build_soc_problem(bus, demand, U, 0.85, 0.85, 2e-5, 1.0, engine_off_at_zero=True,
+    one = onestate.solve(build_soc_problem(bus, demand, U, 0.85, 0.85, 2e-5, 1.0, engine_off_at_zero=True,
                                         surplus_W=sur), grids)
-    two = shift2.solve(build_startstop_problem(bus, demand, U, 0.0, 0.85, 0.85, 2e-5, 1.0, sur,
+    two = layered.solve(build_startstop_problem(bus, demand, U, 0.0, 0.85, 0.85, 2e-5, 1.0, sur,
                                                engine_final_off=False), grids)
     assert two.cost == pytest.approx(one.cost, rel=1e-9)
 
@@ -146,7 +152,7 @@ def startstop_runs(bus, braunschweig):
     out = []
     for t in [0, 2, 5, 10, 30]:
         p = build_startstop_problem(bus, demand, U, float(t), 0.85, 0.85, 2e-5, 1.0, sur, engine_final_off=False)
-        s = shift2.solve(p, grids)
+        s = layered.solve(p, grids)
         from hevdp.models.series import evaluate
         yk = np.rint(s.y[:-1]).astype(int)
         zero = np.where((yk >= 1) & (yk <= t), bus.egu.idle_fuel_rate_L_per_s, 0.0)
@@ -181,7 +187,7 @@ def test_startstop_final_engine_stopped(bus, braunschweig):
     U = control_grid(-120.0, 480.0, 4.0)
     p = build_startstop_problem(bus, demand, U, 10.0, 0.85, 0.85, 2e-5, 1.0, 4.0 * bus.battery.ocv_max_V,
                                 engine_final_off=True)
-    s = shift2.solve(p, StageGrids.full(0.0, 1.0, 0.005, 300))
+    s = layered.solve(p, StageGrids.full(0.0, 1.0, 0.005, 300))
     assert s.y[-1] == 0.0
 
 
@@ -195,18 +201,18 @@ def _thermal(bus, demand, cop, ea, band=(24.0, 26.0), t_bounds=(20.0, 30.0)):
 def test_thermal_free_cooling_approaches_one_state_optimum(bus, braunschweig):
     demand = slice_demand(braunschweig[1], 0, 300)
     grids = StageGrids.full(0.0, 1.0, 0.005, 300)
-    one = shift.solve(build_soc_problem(bus, demand, control_grid(-120.0, 480.0, 4.0), 0.85, 0.85, 2e-5, 1.0), grids)
-    two = shift2.solve(_thermal(bus, demand, 1e9, 0.0), grids)
+    one = onestate.solve(build_soc_problem(bus, demand, control_grid(-120.0, 480.0, 4.0), 0.85, 0.85, 2e-5, 1.0), grids)
+    two = layered.solve(_thermal(bus, demand, 1e9, 0.0), grids)
     assert two.cost == pytest.approx(one.cost, rel=2e-3)
     # paying for cooling cannot be cheaper than free cooling
-    paid = shift2.solve(_thermal(bus, demand, 2.0, 0.0), grids)
+    paid = layered.solve(_thermal(bus, demand, 2.0, 0.0), grids)
     assert paid.cost >= two.cost - 1e-3 * two.cost
 
 
 def test_thermal_temperature_stays_in_bounds_and_matches_numpy_model(bus, braunschweig):
     demand = slice_demand(braunschweig[1], 0, 300)
     p = _thermal(bus, demand, 2.0, 34700.0)
-    s = shift2.solve(p, StageGrids.full(0.0, 1.0, 0.005, 300))
+    s = layered.solve(p, StageGrids.full(0.0, 1.0, 0.005, 300))
     assert np.all((s.y >= 20.0 - 1e-9) & (s.y <= 30.0 + 1e-9))
     assert 24.0 - 1e-9 <= s.y[-1] <= 26.0 + 1e-9
     b = bus.battery
@@ -221,7 +227,7 @@ def test_thermal_tight_band_reaches_it():
     N = 12
     p = toy_problem(N, np.linspace(-2, 2, 9), [0.0, 1.0], rng.uniform(0, 2, N), LayerGrid(0.0, 1.0, 6), False,
                     x_final=None, y0=1.0, y_final_band=(0.95, 1.05), g=0.05, h=0.15)
-    s = shift2.solve(p, StageGrids(np.full(N + 1, 0.0), 1 / 64, 65))
+    s = layered.solve(p, StageGrids(np.full(N + 1, 0.0), 1 / 64, 65))
     assert 0.95 - 1e-9 <= s.y[-1] <= 1.05 + 1e-9
 
 
@@ -246,7 +252,7 @@ def test_infeasible_two_state_reports_stage(bus, braunschweig):
     U = control_grid(-120.0, 480.0, 8.0)
     p = build_startstop_problem(small, demand, U, 5.0, 0.85, 0.85, 2e-5, 1.0, 8.0 * 420, engine_final_off=False)
     with pytest.raises(InfeasibleError, match="time step"):
-        shift2.solve(p, StageGrids.full(0.0, 1.0, 0.01, 120))
+        layered.solve(p, StageGrids.full(0.0, 1.0, 0.01, 120))
 
 
 def test_reset_transitions_evaluated_once_give_the_same_cost_to_go(bus, braunschweig):
@@ -257,8 +263,8 @@ def test_reset_transitions_evaluated_once_give_the_same_cost_to_go(bus, braunsch
     p = build_startstop_problem(bus, demand, U, 5.0, 0.85, 0.85, 2e-5, 1.0, 4.0 * bus.battery.ocv_max_V,
                                 engine_final_off=True)
     grids = StageGrids.full(0.0, 1.0, 0.005, 150)
-    J1 = shift2.backward_pass(p, grids)[0]
-    J2 = shift2.backward_pass(replace(p, resets=False), grids)[0]
+    J1 = layered.backward_pass(p, grids)[0]
+    J2 = layered.backward_pass(replace(p, resets=False), grids)[0]
     assert np.array_equal(J1, J2)
     assert np.isfinite(J1[0]).sum() > 100
 
@@ -272,8 +278,8 @@ def test_window_control_range_does_not_change_the_optimum(bus, braunschweig):
     assert np.all(np.diff(ocv) >= 0)   # the window range relies on a rising OCV
     p = build_startstop_problem(bus, demand, U, 5.0, 0.85, 0.85, 2e-5, 1.0, 4.0 * bus.battery.ocv_max_V,
                                 engine_final_off=False)
-    a = shift2.solve_idp(p, 0.005, 3, 0.5)
-    b = shift2.solve_idp(replace(p, control_range_fn=None), 0.005, 3, 0.5)
+    a = core.solve_idp(p, 0.005, 3, 0.5)
+    b = core.solve_idp(replace(p, control_range_fn=None), 0.005, 3, 0.5)
     assert a.final.cost == pytest.approx(b.final.cost, rel=1e-12)
     assert a.transitions < b.transitions
 
@@ -286,8 +292,8 @@ def test_yfix_kernel_equals_generic_kernel_on_thermal(bus, braunschweig):
     demand = slice_demand(braunschweig[1], 300, 420)
     p = _thermal(bus, demand, 2.0, 34700.0)
     grids = StageGrids.full(0.0, 1.0, 0.004, 120)
-    fast = shift2.backward_pass(p, grids)
-    slow = shift2.backward_pass(replace(p, y_next_independent_of_x=False), grids)
+    fast = layered.backward_pass(p, grids)
+    slow = layered.backward_pass(promise(p, y_next_independent_of_x=False), grids)
     assert_same_backward(fast, slow, 101)
     assert fast[5] < 0.85 * slow[5]
 
@@ -304,14 +310,14 @@ def test_yfix_kernel_equals_generic_kernel_on_toy(threads):
     old = numba.get_num_threads()
     numba.set_num_threads(min(threads, old))
     try:
-        fast = shift2.backward_pass(replace(p, y_next_independent_of_x=True), grids)
-        slow = shift2.backward_pass(p, grids)
+        fast = layered.backward_pass(promise(p, y_next_independent_of_x=True), grids)
+        slow = layered.backward_pass(p, grids)
     finally:
         numba.set_num_threads(old)
     assert_same_backward(fast, slow)
     assert fast[5] < slow[5]
-    a = shift2.solve(replace(p, y_next_independent_of_x=True), grids)
-    b = shift2.solve(p, grids)
+    a = layered.solve(promise(p, y_next_independent_of_x=True), grids)
+    b = layered.solve(p, grids)
     assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
 
 
@@ -325,12 +331,12 @@ def test_branch_and_bound_gives_the_same_cost_to_go_on_thermal(bus, braunschweig
                               34700.0, 0.85, 0.85, 2e-5, (20.0, 30.0), 1.0, 25.0, (24.0, 26.0), 1.0)
     assert p.cost_lower_bound
     grids = StageGrids.full(0.0, 1.0, 0.004, 100)
-    fast = shift2.backward_pass(p, grids)
-    slow = shift2.backward_pass(replace(p, cost_lower_bound=False), grids)
+    fast = layered.backward_pass(p, grids)
+    slow = layered.backward_pass(replace(p, cost_lower_bound=False), grids)
     assert_same_backward(fast, slow, 101)
     assert fast[7] > 0 and slow[7] == 0
     assert fast[5] < 0.5 * slow[5]
-    a, b = shift2.solve(p, grids), shift2.solve(replace(p, cost_lower_bound=False), grids)
+    a, b = layered.solve(p, grids), layered.solve(replace(p, cost_lower_bound=False), grids)
     assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
 
 
@@ -348,14 +354,14 @@ def test_branch_and_bound_gives_the_same_cost_to_go_on_toy(threads):
             p = toy_problem(N, U, [0.0, 0.5, 1.0], rng.uniform(-2, 3, N), LayerGrid(0.0, 0.5, 5), False,
                             x_final=None, y0=1.0, rate=1 / 900, g=0.01, h=0.3, umax0=2.2, umax1=0.5,
                             a=float(rng.uniform(0.0, 0.5)))
-            p = replace(p, y_next_independent_of_x=True)
+            p = promise(p, y_next_independent_of_x=True)
             grids = StageGrids.full(0.0, 1.0, 1 / 600, N)
-            fast = shift2.backward_pass(replace(p, cost_lower_bound=True), grids)
-            slow = shift2.backward_pass(p, grids)
+            fast = layered.backward_pass(replace(p, cost_lower_bound=True), grids)
+            slow = layered.backward_pass(p, grids)
             assert_same_backward(fast, slow)
             assert fast[7] > 0
-            a = shift2.solve(replace(p, cost_lower_bound=True), grids)
-            b = shift2.solve(p, grids)
+            a = layered.solve(replace(p, cost_lower_bound=True), grids)
+            b = layered.solve(p, grids)
             assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
     finally:
         numba.set_num_threads(old)
@@ -371,8 +377,8 @@ def test_cost_lower_bound_is_checked():
                     x_final=None, y0=1.0, rate=1 / 900, a=-2.0)
     grids = StageGrids.full(0.0, 1.0, 1 / 600, N)
     with pytest.raises(ValueError, match="bounds the stage cost from below"):
-        shift2.backward_pass(replace(p, y_next_independent_of_x=True, cost_lower_bound=True), grids)
-    shift2.backward_pass(replace(p, cost_lower_bound=True), grids)   # unused without y_next_independent_of_x
+        layered.backward_pass(replace(promise(p, y_next_independent_of_x=True), cost_lower_bound=True), grids)
+    layered.backward_pass(replace(p, cost_lower_bound=True), grids)   # unused without y_next_independent_of_x
 
 
 def test_thermal_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschweig):
@@ -392,8 +398,7 @@ def test_thermal_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschw
     for ea in (0.0, 34700.0):
         p = _thermal(bus, demand, 2.0, ea)
         P, T = p.params, p.tables
-        off, nfuel, flb = int(P[sd.P_FUEL_OFF]), int(P[sd.P_FUEL_N]), int(P[sd.P_FLB_OFF])
-        fuel, floor = T[off:off + nfuel], T[flb:flb + nfuel]
+        fuel, floor = T.fuel, T.fuel_floor
         assert np.all(np.diff(floor) >= 0) and np.all(floor <= fuel)
         for _ in range(300):
             k = int(rng.integers(p.n_stages))
@@ -448,7 +453,7 @@ def test_two_state_engine_needs_ascending_controls():
     rng = np.random.default_rng(0)
     p = toy_problem(4, [1.0, 0.0, -1.0], [0.0], rng.uniform(0, 1, 4), LayerGrid(0.0, 1.0, 2), True, x_final=None)
     with pytest.raises(ValueError, match="ascending"):
-        shift2.solve(p, StageGrids.full(0.0, 1.0, 0.25, 4))
+        layered.solve(p, StageGrids.full(0.0, 1.0, 0.25, 4))
 
 
 def test_y_next_independent_of_x_is_checked(bus, braunschweig):
@@ -458,9 +463,9 @@ def test_y_next_independent_of_x_is_checked(bus, braunschweig):
     U = control_grid(-120.0, 480.0, 8.0)
     p = build_startstop_problem(bus, demand, U, 5.0, 0.85, 0.85, 2e-5, 1.0, 8.0 * bus.battery.ocv_max_V,
                                 engine_final_off=False)
-    bad = replace(p, resets=False, y_next_independent_of_x=True)
+    bad = replace(promise(p, y_next_independent_of_x=True), resets=False)
     with pytest.raises(ValueError, match="does not depend on x"):
-        shift2.backward_pass(bad, StageGrids.full(0.0, 1.0, 0.05, 60))
+        layered.backward_pass(bad, StageGrids.full(0.0, 1.0, 0.05, 60))
 
 
 def test_shared_cost_kernel_equals_generic_kernel_on_constant_resistance(bus, braunschweig):
@@ -469,19 +474,19 @@ def test_shared_cost_kernel_equals_generic_kernel_on_constant_resistance(bus, br
     cost-to-go, bounds and y limits bit for bit, and the same optimum."""
     demand = slice_demand(braunschweig[1], 300, 420)
     p = _thermal(bus, demand, 2.0, 0.0)
-    assert p.cost_independent_of_y and p.y_next_independent_of_x
+    assert p.model.cost_independent_of_y and p.model.y_next_independent_of_x
     grids = StageGrids.full(0.0, 1.0, 0.004, 120)
-    fast = shift2.backward_pass(p, grids)
-    slow = shift2.backward_pass(replace(p, y_next_independent_of_x=False, cost_independent_of_y=False), grids)
+    fast = layered.backward_pass(p, grids)
+    slow = layered.backward_pass(promise(p, y_next_independent_of_x=False, cost_independent_of_y=False), grids)
     assert_same_backward(fast, slow, 101)
-    assert shift2.solve(p, grids).cost == shift2.solve(replace(p, cost_independent_of_y=False), grids).cost
+    assert layered.solve(p, grids).cost == layered.solve(promise(p, cost_independent_of_y=False), grids).cost
 
 
 def test_cost_independent_of_y_is_checked(bus, braunschweig):
     demand = slice_demand(braunschweig[1], 0, 60)
     p = _thermal(bus, demand, 2.0, 34700.0)       # R(theta): the cost depends on the temperature
     with pytest.raises(ValueError, match="does not depend on y"):
-        shift2.backward_pass(replace(p, cost_independent_of_y=True), StageGrids.full(0.0, 1.0, 0.05, 60))
+        layered.backward_pass(promise(p, cost_independent_of_y=True), StageGrids.full(0.0, 1.0, 0.05, 60))
     with pytest.raises(ValueError, match="needs y_next_independent_of_x"):
-        shift2.backward_pass(replace(p, cost_independent_of_y=True, y_next_independent_of_x=False),
+        layered.backward_pass(promise(p, cost_independent_of_y=True, y_next_independent_of_x=False),
                              StageGrids.full(0.0, 1.0, 0.05, 60))

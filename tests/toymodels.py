@@ -24,18 +24,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hevdp.dp.codegen import ModelFunctions
-from hevdp.dp.shift import ShiftProblem
+from hevdp.dp import ModelSpec, OneStateProblem
 
 P_A, P_UMAX0, P_UMAX1, P_Q, P_XREF, P_HOLE_LO, P_HOLE_HI = range(7)
 N_PARAMS = 7
 N_FEATURES = 2
-
-FUNCTIONS = ModelFunctions(
-    module="toymodels",
-    names=(("__MODEL_FEATURES__", "toy_features"), ("__MODEL_COST__", "toy_cost")),
-)
-
 
 @njit(cache=True)
 def toy_features(x, p, t, out):
@@ -52,6 +45,9 @@ def toy_cost(k, F, i, u, w, p, t):
     c = e * e + p[P_A] * abs(u) + F[1, i]
     ok = (u <= F[0, i]) & (u <= w[1])
     return c if ok else np.inf
+
+
+MODEL = ModelSpec(features=toy_features, cost=toy_cost, n_features=N_FEATURES)
 
 
 def toy_params(a=0.1, umax0=1e9, umax1=0.0, q=0.0, x_ref=0.5, hole=None) -> np.ndarray:
@@ -88,16 +84,16 @@ def build_toy_problem(
     shift: np.ndarray | None = None,
     explain=None,
     **params,
-) -> ShiftProblem:
-    """A ShiftProblem of the buffer; ``rate`` = dt / capacity (state change per unit u)."""
+) -> OneStateProblem:
+    """A OneStateProblem of the buffer; ``rate`` = dt / capacity (state change per unit u)."""
     d = np.asarray(demand, dtype=float)
     N = d.size
     U = np.asarray(controls, dtype=float)
     cap = np.full(N, np.inf) if ucap is None else np.broadcast_to(np.asarray(ucap, dtype=float), (N,))
     W = np.column_stack([d, cap])
     S = np.broadcast_to(-U * rate, (N, U.size)).copy() if shift is None else np.asarray(shift, dtype=float)
-    return ShiftProblem(
-        functions=FUNCTIONS, controls=U, shift=S, exo=W, params=toy_params(**params),
-        tables=np.zeros(1), n_features=N_FEATURES, x0=x0, x_bounds=x_bounds, x_final=x_final,
+    return OneStateProblem(
+        model=MODEL, controls=U, shift=S, exo=W, params=toy_params(**params),
+        tables=np.zeros(1), x0=x0, x_bounds=x_bounds, x_final=x_final,
         x_final_tol=x_final_tol, terminal_weight=terminal_weight, explain=explain,
     )

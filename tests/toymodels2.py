@@ -15,16 +15,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from hevdp.dp.codegen import ModelFunctions
+from hevdp.dp import ModelSpec
 
 P_A, P_C, P_E, P_G, P_H, P_UMAX0, P_UMAX1, P_DISCRETE, P_YMAX = range(9)
-
-FUNCTIONS = ModelFunctions(
-    module="toymodels2",
-    names=(("__MODEL_FEATURES__", "toy2_features"), ("__MODEL_COST__", "toy2_cost"),
-           ("__MODEL_NEXT__", "toy2_next"), ("__MODEL_CLASS__", "toy2_class"),
-           ("__MODEL_URANGE__", "toy2_urange"), ("__MODEL_COST_LB__", "toy2_cost_lb")),
-)
 
 
 @njit(cache=True)
@@ -55,13 +48,12 @@ def toy2_next(k, F, i, y, u, v, w, p, t):
 
 
 @njit(cache=True, inline="always")
-def toy2_class(k, F, i, u, v, w, p, t):
-    return 2
-
-
-@njit(cache=True, inline="always")
 def toy2_urange(k, F, i, y, v, w, p, t):
     return -np.inf, p[P_UMAX0] - p[P_UMAX1] * y
+
+
+MODEL = ModelSpec(features=toy2_features, cost=toy2_cost, n_features=1, next=toy2_next,
+                  control_range=toy2_urange, cost_lower_bound=toy2_cost_lb)
 
 
 def params(a=0.1, c=0.3, e=0.05, g=0.02, h=0.5, umax0=1e9, umax1=0.0, discrete=False, ymax=2.0) -> np.ndarray:

@@ -52,8 +52,8 @@ def simulate(mode, q, s_traj, replay, x0, xmin, xmax, S, U, W, P, T, nf, fuel_po
     PR = np.full(N, np.nan)
     F = np.empty((nf, 1))
     col = np.empty(nf)
-    dt = P[sd.P_DT]
-    r = P[sd.P_R]
+    dt = P.dt
+    r = P.r
     on = False
     h_i = 0.0
     for k in range(N):
@@ -73,7 +73,7 @@ def simulate(mode, q, s_traj, replay, x0, xmin, xmax, S, U, W, P, T, nf, fuel_po
             preq = q[2] if on else 0.0
         elif mode == FOLLOWER:
             preq = w[0] + q[1] * (q[0] - x)
-            preq = 0.0 if preq < q[2] else min(preq, P[sd.P_EGU_MAX])
+            preq = 0.0 if preq < q[2] else min(preq, P.egu_max)
         elif mode == ECMS:
             s = s_traj[k]
         elif mode == AECMS:

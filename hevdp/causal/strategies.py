@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..dp.shift import ShiftProblem, StageGrids, backward_pass
+from ..dp.onestate import OneStateProblem, StageGrids, backward_pass
 from ..errors import InfeasibleError
 from ..models.series import SeriesBus
 from . import kernel as kn
@@ -43,7 +43,7 @@ class Simulation:
         return float(self.x[-1])
 
 
-def simulate(problem: ShiftProblem, bus: SeriesBus, strategy: str, mode: int, q=(), s_traj=None,
+def simulate(problem: OneStateProblem, bus: SeriesBus, strategy: str, mode: int, q=(), s_traj=None,
              replay=None) -> Simulation:
     """Run ``kernel.simulate`` on the problem's arrays; InfeasibleError (with the time step and
     the physical reason) where no admissible current is left."""
@@ -55,8 +55,8 @@ def simulate(problem: ShiftProblem, bus: SeriesBus, strategy: str, mode: int, q=
 
     def args(n):  # the kernel's arguments for the first n stages
         return (mode, np.asarray(q, dtype=float).reshape(-1), s_traj[:n], replay[:n], float(problem.x0), lo, hi,
-                S[:n], np.ascontiguousarray(problem.controls), W[:n], np.ascontiguousarray(problem.params),
-                np.ascontiguousarray(problem.tables), problem.n_features, fuel_power_per_L(bus))
+                S[:n], np.ascontiguousarray(problem.controls), W[:n], problem.params,
+                problem.tables, problem.model.n_features, fuel_power_per_L(bus))
     global _warm
     if not _warm:  # load (or compile) the kernel outside the timing
         kn.simulate(*args(1))
@@ -128,7 +128,7 @@ def bisect_factor(run: Callable[[float], Simulation], target: float, lo: float, 
     return best
 
 
-def ecms_const(problem: ShiftProblem, bus: SeriesBus, target: float, lo: float, hi: float, tol: float,
+def ecms_const(problem: OneStateProblem, bus: SeriesBus, target: float, lo: float, hi: float, tol: float,
                max_iterations: int) -> Simulation:
     """ECMS with one constant s (eq. 3.34), s bisected so that SOC_N = target."""
     N = problem.n_stages
@@ -140,7 +140,7 @@ def ecms_const(problem: ShiftProblem, bus: SeriesBus, target: float, lo: float, 
     return bisect_factor(run, target, lo, hi, tol, max_iterations, "ecms_const")
 
 
-def ecms_dis_ch(problem: ShiftProblem, bus: SeriesBus, target: float, eta_el: float, lo: float, hi: float,
+def ecms_dis_ch(problem: OneStateProblem, bus: SeriesBus, target: float, eta_el: float, lo: float, hi: float,
                 tol: float, max_iterations: int) -> Simulation:
     """ECMS with s_dis = 1 / (eta_EL eta_ICE) and s_ch = eta_EL / eta_ICE (eq. 3.35/3.36):
     eta_EL fixed, 1 / eta_ICE bisected (the bracket [lo, hi] is on s_dis eta_EL = 1 / eta_ICE)."""
@@ -160,7 +160,7 @@ def battery_energy_J(bus: SeriesBus, soc: np.ndarray) -> np.ndarray:
     return 3600.0 * b.capacity_Ah * np.interp(soc, g, cum)
 
 
-def dp_equivalence_factor(problem: ShiftProblem, bus: SeriesBus, grids: StageGrids, x_opt: np.ndarray) -> dict:
+def dp_equivalence_factor(problem: OneStateProblem, bus: SeriesBus, grids: StageGrids, x_opt: np.ndarray) -> dict:
     """Eq. 3.42 along the DP optimum: s(k) = -(J_{k+1,i+1} - J_{k+1,i-1}) / (E_{k+1,i+1} -
     E_{k+1,i-1}) rho H_LV, with i the node of stage k+1's grid nearest x*_{k+1} (the
     decision at stage k reads J_{k+1} around it). The cost-to-go is that of the backward pass

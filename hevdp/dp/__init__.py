@@ -1,0 +1,50 @@
+"""The DP engine: deterministic dynamic programming over a shift state x (an increment that does
+not depend on the state, ``x_{k+1} = x_k + S[k, j]``), optionally times a layered secondary
+state y. It knows nothing about vehicles; a model hands it numba functions (``docs/engine.md``,
+``docs/extending.md``).
+
+Entry points:
+
+* ``ModelSpec``: a model's numba functions, optional parts and promises (``hevdp.dp.model``);
+* ``OneStateProblem`` / ``LayeredProblem``: a problem on the one-state or the layered engine;
+* ``StepProblem``: a prototype given as one Python function ``step(k, x, u, w, params)``
+  (``hevdp.dp.prototype``: plain NumPy, same grids, bands, IDP and reconstruction);
+* ``solve(problem, grids)``: one backward pass and the forward reconstruction on ``grids``;
+* ``solve_idp(problem, dx0, iterations, reduction)``: iterative DP (thesis 4.1.2);
+* ``run(problem, dx, method)``: IDP or one full-grid pass (what the studies call);
+* ``StageGrids``, ``LayerGrid``, ``Solution``, ``IDPResult``: grids and results.
+"""
+
+from __future__ import annotations
+
+from .core import IDPResult, Solution, StageGrids, run, solve_idp
+from .layered import LayeredProblem, LayerGrid
+from .model import ModelSpec
+from .onestate import OneStateProblem
+from .prototype import StepProblem
+
+__all__ = ["IDPResult", "LayerGrid", "LayeredProblem", "ModelSpec", "OneStateProblem", "Solution", "StageGrids",
+           "StepProblem", "backward_pass", "run", "solve", "solve_idp"]
+
+
+def _engine(problem):
+    from . import layered, onestate, prototype
+    if isinstance(problem, LayeredProblem):
+        return layered
+    if isinstance(problem, OneStateProblem):
+        return onestate
+    if isinstance(problem, StepProblem):
+        return prototype
+    raise TypeError(f"not a DP problem: {type(problem).__name__}")
+
+
+def solve(problem, grids: StageGrids) -> Solution:
+    """One DP pass on ``grids`` (backward recursion, forward reconstruction from x0) with the
+    problem's engine. Raises ``InfeasibleError`` with the first infeasible time step."""
+    return _engine(problem).solve(problem, grids)
+
+
+def backward_pass(problem, grids: StageGrids) -> tuple:
+    """The backward recursion alone (the engine's arrays; see ``onestate.backward_pass`` and
+    ``layered.backward_pass``)."""
+    return _engine(problem).backward_pass(problem, grids)

@@ -2,12 +2,15 @@
 
 numba inlines a called jitted function only when it is a compile-time global, and it cannot
 cache a kernel that receives functions as arguments. So the engine keeps its kernels as
-templates (``template_*.py``) and, for each model, writes a copy whose placeholder imports name
-the model's functions into a kernel cache folder, then imports that module. numba's on-disk
-cache then works as for any module: a second run does not recompile.
+templates (``template_*.py``) and, for each model, writes a copy into a kernel cache folder,
+then imports that module. numba's on-disk cache then works as for any module: a second run
+does not recompile. In the copy, the line ``#include model imports`` becomes one import per
+model function (``from hevdp.models.series_dp import soc_cost as MODEL_COST``) and the line
+``#include template_common`` the text of ``template_common.py`` (the helpers both kernel
+templates share).
 
-The generated file name carries a hash of the template, the model's source file and the
-function names, so a change of either produces a fresh module (numba alone does not notice
+The generated file name carries a hash of the generated text and the source files of the
+model's modules, so a change of either produces a fresh module (numba alone does not notice
 changes in called functions of other modules).
 
 Trust: the cache folder holds code this process imports (the generated ``.py``, its ``.pyc``)
@@ -108,11 +111,25 @@ def _write_private(path: Path, text: str) -> None:
 
 @dataclass(frozen=True)
 class ModelFunctions:
-    """Where a model's numba functions live: an importable module and the function names
-    that replace the template's placeholders (``{"__MODEL_COST__": "soc_cost", ...}``)."""
+    """Where a model's numba functions live: per template placeholder (``"__MODEL_COST__"``)
+    the function's name in ``module`` (``("__MODEL_COST__", "soc_cost")``) or, for a function
+    of another module, ``(placeholder, module, name)``. ``hevdp.dp.model.ModelSpec`` builds it
+    from the functions themselves."""
 
     module: str
-    names: tuple[tuple[str, str], ...]
+    names: tuple[tuple[str, ...], ...]
+
+    def imports(self) -> list[tuple[str, str, str]]:
+        """(alias in the template, module, function name) per placeholder."""
+        out = []
+        for entry in self.names:
+            placeholder, *where = entry
+            module, name = (self.module, where[0]) if len(where) == 1 else where
+            out.append((placeholder.strip("_"), module, name))
+        return out
+
+    def modules(self) -> list[str]:
+        return sorted({m for _, m, _ in self.imports()} | {self.module})
 
 
 def _source_digest(module_name: str) -> str:
@@ -122,14 +139,30 @@ def _source_digest(module_name: str) -> str:
     return hashlib.sha256(Path(spec.origin).read_bytes()).hexdigest()
 
 
+INCLUDE_IMPORTS = "#include model imports"
+INCLUDE_COMMON = "#include template_common"
+
+
+def generate(template: str, model: ModelFunctions) -> str:
+    """The text of the kernel module of ``template`` bound to ``model``."""
+    src = (_TEMPLATE_DIR / f"{template}.py").read_text()
+    imports = "\n".join(f"from {m} import {name} as {alias}" for alias, m, name in model.imports())
+    src = src.replace(INCLUDE_IMPORTS, imports)
+    if INCLUDE_COMMON in src:
+        common = (Path(__file__).resolve().parent / "template_common.py").read_text()
+        body = common[common.index("INF = "):]  # the helpers, without its header and imports
+        src = src.replace(INCLUDE_COMMON, body)
+    src = src.replace("__MODEL_MODULE__", model.module)   # placeholder imports of a template of its own
+    for placeholder, *where in model.names:
+        src = src.replace(placeholder, where[-1])
+    return src
+
+
 def load_kernels(template: str, model: ModelFunctions) -> ModuleType:
     """Import (generating it first when needed) the kernel module of ``template`` bound to ``model``."""
-    src = (_TEMPLATE_DIR / f"{template}.py").read_text()
-    src = src.replace("__MODEL_MODULE__", model.module)
-    for placeholder, name in model.names:
-        src = src.replace(placeholder, name)
+    src = generate(template, model)
     digest = hashlib.sha256(
-        (src + _source_digest(model.module)).encode()
+        (src + "".join(_source_digest(m) for m in model.modules())).encode()
     ).hexdigest()[:16]
     mod_name = f"hevdp_kernel_{template}_{digest}"
     folder = checked_cache_dir()

@@ -2,8 +2,8 @@
 figures of the engines' module docstrings and ``docs/engine.md``), and the check that refuses
 a pass that cannot fit (``hevdp.limits.require_memory``, exit code 2).
 
-* one-state engine (``shift``): cost-to-go N+1 x (n+1) float64 and two boundary lines;
-* two-state engine (``shift2``): N+1 x layers x (n+1) float64, boundary lines per layer, and
+* one-state engine (``onestate``): cost-to-go N+1 x (n+1) float64 and two boundary lines;
+* layered engine (``layered``): N+1 x layers x (n+1) float64, boundary lines per layer, and
   the stage kernel's scratch (admissible-range flags, the branch-and-bound tables).
 
 Transitions are the (state, control) pairs of one backward pass on the full grid, an upper
@@ -23,19 +23,20 @@ GENERIC_HINT = "use a coarser state grid (a larger step) or fewer controls"
 
 
 @lru_cache(maxsize=None)
-def _shift2_constants() -> tuple[int, int, int]:
-    """BLOCK, SUB, CB of the two-state kernels, read from their template (it cannot be imported)."""
-    text = (Path(__file__).resolve().parent / "template_shift2.py").read_text()
+def _layered_constants() -> tuple[int, int, int]:
+    """BLOCK, SUB, CB of the layered kernels, read from their templates (they cannot be imported)."""
+    here = Path(__file__).resolve().parent
+    text = (here / "template_common.py").read_text() + (here / "template_layered.py").read_text()
     return tuple(int(re.search(rf"^{name} = (\d+)", text, re.M).group(1)) for name in ("BLOCK", "SUB", "CB"))
 
 
-def shift_bytes(n_stages: int, n_nodes: int) -> int:
+def onestate_bytes(n_stages: int, n_nodes: int) -> int:
     return F8 * ((n_stages + 1) * (n_nodes + 1) + 2 * (n_stages + 1))
 
 
-def shift2_bytes(n_stages: int, n_layers: int, n_nodes: int, n_u: int, n_v: int, prune: bool = False,
+def layered_bytes(n_stages: int, n_layers: int, n_nodes: int, n_u: int, n_v: int, prune: bool = False,
                  yshared: bool = False) -> int:
-    block, sub, cb = _shift2_constants()
+    block, sub, cb = _layered_constants()
     nblk = -(-n_nodes // block)
     ncb = n_u // cb + 1
     cost_to_go = F8 * ((n_stages + 1) * n_layers * (n_nodes + 1) + 2 * (n_stages + 1) * n_layers)
@@ -51,11 +52,10 @@ def estimate(problem, n_nodes: int) -> tuple[int, int, str]:
     N, nu = problem.n_stages, len(problem.controls)
     layers = getattr(problem, "layers", None)
     if layers is None:
-        nbytes = shift_bytes(N, n_nodes)
+        nbytes = onestate_bytes(N, n_nodes)
         return nbytes, N * n_nodes * nu, f"{N} stages x {n_nodes:,} states x {nu:,} controls"
     nv = len(problem.controls2)
-    prune = problem.cost_lower_bound and problem.y_next_independent_of_x and not problem.cost_independent_of_y
-    nbytes = shift2_bytes(N, layers.n, n_nodes, nu, nv, prune, problem.cost_independent_of_y)
+    nbytes = layered_bytes(N, layers.n, n_nodes, nu, nv, problem.uses_lower_bound, problem.model.cost_independent_of_y)
     return (nbytes, N * layers.n * n_nodes * nu * nv,
             f"{N} stages x {layers.n} layers x {n_nodes:,} states x {nu:,} x {nv} controls")
 

@@ -26,7 +26,7 @@ from ..causal import kernel as kn
 from ..causal import strategies as cs
 from ..config.loader import LoadedScenario, dump_yaml
 from ..config.schema import Scenario
-from ..dp.shift import ShiftProblem, solve, solve_idp
+from ..dp import OneStateProblem
 from ..errors import ConfigError, InfeasibleError
 from ..io.parquet import write_parquet
 from ..io.text import write_text_atomic
@@ -53,8 +53,8 @@ class Optimum:
 
     def __init__(self, sc: Scenario, bus: SeriesBus, cc: CaseCycle):
         self.sc, self.bus, self.cc = sc, bus, cc
-        self.problem: ShiftProblem = case_problem(sc, bus, cc)
-        self.result = run_solver(sc, self.problem, solve, solve_idp)
+        self.problem: OneStateProblem = case_problem(sc, bus, cc)
+        self.result = run_solver(sc, self.problem)
         fin = self.result.final
         self.signals = evaluate(bus, cc.demand, fin.x, fin.control)
         self.fuel_L = self.fuel(self.signals)
@@ -68,7 +68,7 @@ class Optimum:
         key = round(soc_final, 9)
         if key not in self._at:
             prob = case_problem(self.sc, self.bus, self.cc, soc_final=soc_final)
-            fin = run_solver(self.sc, prob, solve, solve_idp, method="dp").final
+            fin = run_solver(self.sc, prob, method="dp").final
             self._at[key] = self.fuel(evaluate(self.bus, self.cc.demand, fin.x, fin.control))
         return self._at[key]
 
@@ -116,7 +116,7 @@ def _failed(cc: CaseCycle, label: str, exc: Exception, extra: dict) -> dict:
             "feasible": False, "reason": str(exc).splitlines()[0], "train_cycle": ""} | extra
 
 
-def _ecms_const(sc: Scenario, prob: ShiftProblem, bus: SeriesBus, target: float) -> cs.Simulation:
+def _ecms_const(sc: Scenario, prob: OneStateProblem, bus: SeriesBus, target: float) -> cs.Simulation:
     e = sc.study.causal.ecms
     return cs.ecms_const(prob, bus, target, e.s_min, e.s_max, e.soc_tolerance, e.max_iterations)
 
@@ -196,7 +196,7 @@ def causal_case(sc: Scenario, base_dir: Path, train_cycles: list[str], progress=
     return rows, traj
 
 
-def _train_s0(sc: Scenario, bus: SeriesBus, train: str | None, cc: CaseCycle, prob: ShiftProblem, target: float,
+def _train_s0(sc: Scenario, bus: SeriesBus, train: str | None, cc: CaseCycle, prob: OneStateProblem, target: float,
               own: cs.Simulation | None) -> tuple[str, float]:
     """(training cycle's name, s_0 of the A-ECMS): the constant-s ECMS optimum (SOC_N = SOC_0)
     of the training cycle."""

@@ -14,9 +14,8 @@ import pandas as pd
 
 from ..config.schema import Scenario
 from ..cycles import kinematics
+from ..dp import IDPResult, OneStateProblem, run
 from ..dp.blocks import STAGE_PROGRESS
-from ..dp.memory import check_problem
-from ..dp.shift import IDPResult, ShiftProblem, StageGrids, solve, solve_idp
 from ..errors import ConfigError
 from ..models.series import SeriesBus, Signals, balance_residual, evaluate
 from .common import CaseCycle
@@ -147,12 +146,12 @@ def pass_progress(progress: Callable[[str, float], None], label: str):
         PASS_PROGRESS.reset(token)
 
 
-def run_solver(sc: Scenario, prob, solve_fn, solve_idp_fn, on_iteration=None, method: str | None = None) -> IDPResult:
-    """IDP or one full-grid DP pass with the scenario's solver settings, for either engine
-    (``solve_fn(problem, grids)``, ``solve_idp_fn(problem, dx0, iterations, reduction, cb)``)."""
-    st, so = sc.study, sc.solver
-    check_problem(prob, StageGrids.nodes(st.soc_min, st.soc_max, so.soc_step),  # before any work
-                  f"raise solver.soc_step (now {so.soc_step:g}; it sets the state grid) or solver.current_step_A")
+def run_solver(sc: Scenario, prob, on_iteration=None, method: str | None = None) -> IDPResult:
+    """IDP or one full-grid DP pass (``hevdp.dp.run``) with the scenario's solver settings, for
+    either engine, reporting progress to ``pass_progress``. The problem's SOC range is the
+    scenario's (study.soc_min .. soc_max)."""
+    so = sc.solver
+    hint = f"raise solver.soc_step (now {so.soc_step:g}; it sets the state grid) or solver.current_step_A"
     hook = PASS_PROGRESS.get()
     token = None
     if hook is not None:  # progress per pass and, inside a pass, per block of backward stages
@@ -167,12 +166,7 @@ def run_solver(sc: Scenario, prob, solve_fn, solve_idp_fn, on_iteration=None, me
 
         token = STAGE_PROGRESS.set(lambda done, total: hook(passes[0] + done / total, n_pass))
     try:
-        if (method or so.method) == "idp":
-            return solve_idp_fn(prob, so.soc_step, so.iterations, so.reduction_factor, on_iteration)
-        sol = solve_fn(prob, StageGrids.full(st.soc_min, st.soc_max, so.soc_step, prob.n_stages))
-        if on_iteration:
-            on_iteration(0, sol)
-        return IDPResult([sol])
+        return run(prob, so.soc_step, method or so.method, so.iterations, so.reduction_factor, on_iteration, hint)
     finally:
         if token is not None:
             STAGE_PROGRESS.reset(token)
@@ -180,7 +174,7 @@ def run_solver(sc: Scenario, prob, solve_fn, solve_idp_fn, on_iteration=None, me
 
 def case_problem(sc: Scenario, bus: SeriesBus, cc: CaseCycle, soc0: float | None = None,
                  soc_final: float | None | str = "scenario", engine_off_at_zero: bool = False,
-                 surplus_W: float = 0.0, min_voltage_V: np.ndarray | None = None) -> ShiftProblem:
+                 surplus_W: float = 0.0, min_voltage_V: np.ndarray | None = None) -> OneStateProblem:
     """The one-state DP problem of a case with the scenario's grids and SOC targets
     (``min_voltage_V``: per-stage terminal-voltage floor, see build_soc_problem)."""
     st, so = sc.study, sc.solver
@@ -212,7 +206,7 @@ def solve_case(
     and ``surplus_W``: the "engine off when not needed" variant of 6.6 (see series_dp);
     ``min_voltage_V``: per-stage terminal-voltage floor (build_soc_problem)."""
     prob = case_problem(sc, bus, cc, soc0, soc_final, engine_off_at_zero, surplus_W, min_voltage_V)
-    res = run_solver(sc, prob, solve, solve_idp, on_iteration, method)
+    res = run_solver(sc, prob, on_iteration, method)
     fin = res.final
     zero = np.zeros(fin.control.size) if engine_off_at_zero else None
     sig = evaluate(bus, cc.demand, fin.x, fin.control, zero_power_fuel_L_per_s=zero)

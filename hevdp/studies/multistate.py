@@ -1,18 +1,20 @@
 """Builds the two-state DP problems of sections 6.5 (SOC x battery temperature, controls battery
-current and cooling power) and 6.6 (SOC x engine state x_ice of Table 6.16) for the two-state
-shift engine, from a series bus and a cycle's traction demand."""
+current and cooling power) and 6.6 (SOC x engine state x_ice of Table 6.16) for the layered
+engine, from a series bus and a cycle's traction demand."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
 from ..config.schema import Scenario
-from ..dp.shift2 import IDP2Result, LayerGrid, Shift2Problem, solve, solve_idp
+from ..dp import IDPResult, LayeredProblem, LayerGrid
 from ..models import series_dp as sd
 from ..models import battery_thermal as bt
 from ..models.series import SeriesBus, TractionDemand
 from .fuel_optimal import run_solver
-from .soc_problem import (OCV_TABLE_POINTS, admissible_control_range, explain_stage, series_params, soc_shifts,
+from .soc_problem import (admissible_control_range, explain_stage, series_params, soc_shifts,
                           stage_exo)
 
 
@@ -55,7 +57,7 @@ def build_thermal_problem(
     temperature_final_band_C: tuple[float, float] | None,
     dt_s: float,
     soc_bounds: tuple[float, float] = (0.0, 1.0),
-) -> Shift2Problem:
+) -> LayeredProblem:
     """Section 6.5: x = SOC, y = battery temperature (deg C), u = I_bat, v = P_COOL (W).
 
     R_BAT(theta) = R_20 exp(E_a / R_gas (1/T - 1/293.15 K)) (E_a = 0: constant at its 20 deg C
@@ -67,19 +69,13 @@ def build_thermal_problem(
     t_lo, t_hi = temperature_bounds_C[0] - 5.0, temperature_bounds_C[1] + 5.0
     n_rt = int(round((t_hi - t_lo) / 0.01)) + 1
     r_tab = bt.resistance_ohm(b.resistance_ohm, np.linspace(t_lo, t_hi, n_rt), activation_energy_J_per_mol)
-    P[sd.P_RT_OFF] = T.size
-    P[sd.P_RT_Y0] = t_lo
-    P[sd.P_RT_INV_DY] = (n_rt - 1) / (t_hi - t_lo)
-    P[sd.P_RT_N] = n_rt
-    T = np.concatenate([T, r_tab])
-    fuel = T[int(P[sd.P_FUEL_OFF]):int(P[sd.P_FUEL_OFF] + P[sd.P_FUEL_N])]
-    P[sd.P_FLB_OFF] = T.size
-    T = np.concatenate([T, sd.fuel_rate_floor_table(fuel)])   # for thermal_cost_lb
-    P[sd.P_INV_HEAT_CAP] = 1.0 / (b.mass_kg * b.specific_heat_J_per_kgK)
-    P[sd.P_INV_COP] = 1.0 / cop
+    P = P._replace(rt_y0=float(t_lo), rt_inv_dy=(n_rt - 1) / (t_hi - t_lo),
+                   inv_heat_cap=1.0 / (b.mass_kg * b.specific_heat_J_per_kgK), inv_cop=1.0 / cop)
+    T = T._replace(resistance=np.ascontiguousarray(r_tab, dtype=float),
+                   fuel_floor=sd.fuel_rate_floor_table(T.fuel))   # for thermal_cost_lb
     W, U, S, explain = _common(bus, demand, controls_A, dt_s)
     V = np.asarray(cooling_W, dtype=float)
-    ocv = T[:OCV_TABLE_POINTS]
+    ocv = T.ocv
     r = bt.resistance_ohm(b.resistance_ohm, np.asarray(temperature_bounds_C, dtype=float), activation_energy_J_per_mol)
     # superset of admissible currents: the extra cooling demand widens the upper power bound
     Wr = W.copy()
@@ -91,14 +87,12 @@ def build_thermal_problem(
 
     JR, range_fn = _control_ranges(ocv, window_range)
     layers = LayerGrid.between(temperature_bounds_C[0], temperature_bounds_C[1], temperature_step_K)
-    return Shift2Problem(
-        functions=sd.THERMAL_FUNCTIONS, controls=U, controls2=V, shift=S, exo=W, params=P, tables=T,
-        n_features=sd.N_FEATURES, layers=layers, x0=soc0, y0=temperature0_C, x_bounds=soc_bounds,
-        y_bounds=tuple(temperature_bounds_C), x_final=soc_final, x_final_tol=soc_final_tol,
+    return LayeredProblem(
+        # constant R: the same cost in every layer
+        model=replace(sd.THERMAL, cost_independent_of_y=activation_energy_J_per_mol == 0.0),
+        controls=U, controls2=V, shift=S, exo=W, params=P, tables=T, layers=layers, x0=soc0, y0=temperature0_C,
+        x_bounds=soc_bounds, y_bounds=tuple(temperature_bounds_C), x_final=soc_final, x_final_tol=soc_final_tol,
         y_final_band=temperature_final_band_C, control_range=JR, explain=explain, control_range_fn=range_fn,
-        y_next_independent_of_x=True,   # eq. 6.8: the heating depends on I and theta, not on the SOC
-        cost_independent_of_y=activation_energy_J_per_mol == 0.0,   # constant R: the same cost in every layer
-        cost_lower_bound=True,          # thermal_cost_lb: branch and bound over blocks of currents
     )
 
 
@@ -119,31 +113,31 @@ def build_startstop_problem(
     surplus_W: float,
     engine_final_off: bool = True,
     soc_bounds: tuple[float, float] = (0.0, 1.0),
-) -> Shift2Problem:
+) -> LayeredProblem:
     """Section 6.6: x = SOC, y = x_ice (0 off, 1 on, 1 + j idled j stages), u = I_bat.
 
     Starts with the engine off (x_ice,0 = 0) and, if ``engine_final_off``, ends with it off."""
     P, T = series_params(bus, dt_s, surplus_W=surplus_W)
     n_idle = int(round(t_idle_min_s / dt_s))
-    P[sd.P_T_IDLE] = n_idle
+    P = P._replace(t_idle=float(n_idle))
     W, U, S, explain = _common(bus, demand, controls_A, dt_s)
-    ocv = T[:OCV_TABLE_POINTS]
+    ocv = T.ocv
     R = bus.battery.resistance_ohm
     JR, range_fn = _control_ranges(ocv, lambda ulo, uhi: admissible_control_range(
         U, W, R, ulo, uhi, bus.egu.max_power_W, surplus_W))
     ny = startstop_layers(t_idle_min_s, dt_s)
-    return Shift2Problem(
-        functions=sd.STARTSTOP_FUNCTIONS, controls=U, controls2=np.zeros(1), shift=S, exo=W, params=P, tables=T,
-        n_features=sd.N_FEATURES, layers=LayerGrid(0.0, 1.0, ny), x0=soc0, y0=0.0, x_bounds=soc_bounds,
+    return LayeredProblem(
+        model=sd.STARTSTOP, controls=U, controls2=np.zeros(1), shift=S, exo=W, params=P, tables=T,
+        layers=LayerGrid(0.0, 1.0, ny), x0=soc0, y0=0.0, x_bounds=soc_bounds,
         y_bounds=(0.0, ny - 1.0), x_final=soc_final, x_final_tol=soc_final_tol,
-        y_final_band=(0.0, 0.0) if engine_final_off else None, discrete=True, resets=True, control_range=JR,
+        y_final_band=(0.0, 0.0) if engine_final_off else None, discrete=True, control_range=JR,
         explain=explain, control_range_fn=range_fn,
     )
 
 
-def solve_two_state(sc: Scenario, prob: Shift2Problem) -> IDP2Result:
+def solve_two_state(sc: Scenario, prob: LayeredProblem) -> IDPResult:
     """IDP (on SOC) or one DP pass with the scenario's solver settings."""
-    return run_solver(sc, prob, solve, solve_idp)
+    return run_solver(sc, prob)
 
 
 def build_gear_problem(
@@ -155,7 +149,7 @@ def build_gear_problem(
     soc_final_tol: float,
     dt_s: float,
     soc_bounds: tuple[float, float] = (0.0, 1.0),
-) -> Shift2Problem:
+) -> LayeredProblem:
     """Thesis 6.3.2: a two-speed gearbox, the gear (0: first, 1: second ratio) as the second
     control; one (trivial) layer. ``demands``: the traction demand in each gear."""
     P, T = series_params(bus, dt_s)
@@ -164,7 +158,7 @@ def build_gear_problem(
     U = np.asarray(controls_A, dtype=float)
     N = W.shape[0]
     S = soc_shifts(bus, U, N, dt_s)
-    ocv = T[:OCV_TABLE_POINTS]
+    ocv = T.ocv
     R = bus.battery.resistance_ohm
     Js = [admissible_control_range(U, Wg, R, float(ocv.min()), float(ocv.max()), bus.egu.max_power_W) for Wg in cols]
     JR = np.column_stack([np.min([J[:, 0] for J in Js], axis=0), np.max([J[:, 1] for J in Js], axis=0)])
@@ -175,11 +169,11 @@ def build_gear_problem(
             return "in every gear: " + "; ".join(dem.reason[k] for dem in demands)
         return explain_stage(bus, demands[0], k, dt_s, soc_lo, soc_hi)
 
-    return Shift2Problem(
-        functions=sd.GEAR_FUNCTIONS, controls=U, controls2=np.arange(len(demands), dtype=float), shift=S, exo=W,
-        params=P, tables=T, n_features=sd.N_FEATURES, layers=LayerGrid(0.0, 1.0, 1), x0=soc0, y0=0.0,
+    return LayeredProblem(
+        model=sd.GEAR, controls=U, controls2=np.arange(len(demands), dtype=float), shift=S, exo=W,
+        params=P, tables=T, layers=LayerGrid(0.0, 1.0, 1), x0=soc0, y0=0.0,
         x_bounds=soc_bounds, y_bounds=(0.0, 0.0), x_final=soc_final, x_final_tol=soc_final_tol,
-        discrete=True, control_range=JR, explain=explain, y_next_independent_of_x=True,
+        discrete=True, control_range=JR, explain=explain,
     )
 
 

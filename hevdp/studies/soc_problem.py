@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dp.shift import ShiftProblem
+from ..dp import OneStateProblem
 from ..limits import require_memory
 from ..models import series_dp as sd
 from ..models.series import SeriesBus, TractionDemand
@@ -20,31 +20,24 @@ def control_grid(i_min_A: float, i_max_A: float, di_A: float) -> np.ndarray:
 
 
 def series_params(bus: SeriesBus, dt_s: float, beta: float = 0.0, engine_off_at_zero: bool = False,
-                  surplus_W: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Parameter vector and tables of ``hevdp.models.series_dp`` (shared by the one-state,
-    thermal and start/stop models). ``engine_off_at_zero``: no fuel at P_EGU = 0 (the engine
-    is off) instead of the idle rate; ``surplus_W``: dissipable battery surplus (series_dp)."""
+                  surplus_W: float = 0.0) -> tuple[sd.SeriesParams, sd.SeriesTables]:
+    """Parameters and tables of ``hevdp.models.series_dp`` (shared by the one-state, thermal
+    and start/stop models; the thermal tables are dummies here). ``engine_off_at_zero``: no fuel
+    at P_EGU = 0 (the engine is off) instead of the idle rate; ``surplus_W``: dissipable battery
+    surplus (series_dp)."""
     b, e = bus.battery, bus.egu
     soc_grid = np.linspace(0.0, 1.0, OCV_TABLE_POINTS)
     ocv = b.ocv_V(soc_grid)
     fuel, dp = e.fuel_table(FUEL_TABLE_POINTS)
-    P = np.zeros(sd.N_PARAMS)
-    P[sd.P_R] = b.resistance_ohm
-    P[sd.P_EGU_MAX] = e.max_power_W
-    P[sd.P_FUEL_INV_DP] = 1.0 / dp
-    P[sd.P_FUEL_OFF] = OCV_TABLE_POINTS
-    P[sd.P_FUEL_N] = FUEL_TABLE_POINTS
-    P[sd.P_OCV_N] = OCV_TABLE_POINTS
-    P[sd.P_OCV_INV_DSOC] = OCV_TABLE_POINTS - 1
-    P[sd.P_IMAX_DIS] = b.max_discharge_C * b.capacity_Ah
-    P[sd.P_IMAX_CH] = b.max_charge_C * b.capacity_Ah
-    P[sd.P_UMIN] = b.voltage_min_V
-    P[sd.P_UOCMAX] = b.ocv_max_V
-    P[sd.P_DT] = dt_s
-    P[sd.P_BETA] = beta
-    P[sd.P_FUEL_ZERO] = 0.0 if engine_off_at_zero else e.idle_fuel_rate_L_per_s
-    P[sd.P_SURPLUS] = surplus_W
-    return P, np.concatenate([ocv, fuel])
+    P = sd.SeriesParams(
+        r=float(b.resistance_ohm), egu_max=float(e.max_power_W), fuel_inv_dp=1.0 / dp,
+        imax_dis=float(b.max_discharge_C * b.capacity_Ah), imax_ch=float(b.max_charge_C * b.capacity_Ah),
+        umin=float(b.voltage_min_V), uocmax=float(b.ocv_max_V), dt=float(dt_s), beta=float(beta),
+        fuel_zero=0.0 if engine_off_at_zero else float(e.idle_fuel_rate_L_per_s), surplus=float(surplus_W))
+    dummy = np.zeros(1)
+    T = sd.SeriesTables(ocv=np.ascontiguousarray(ocv, dtype=float), fuel=np.ascontiguousarray(fuel, dtype=float),
+                        fuel_floor=dummy, resistance=dummy)
+    return P, T
 
 
 def stage_exo(bus: SeriesBus, demand: TractionDemand) -> np.ndarray:
@@ -78,19 +71,19 @@ def build_soc_problem(
     surplus_W: float = 0.0,
     limit_keys: dict[str, str] | None = None,
     min_voltage_V: np.ndarray | None = None,
-) -> ShiftProblem:
+) -> OneStateProblem:
     """``limit_keys``: the config keys of the limits (``fuel_optimal.limit_keys``), named by
     the infeasibility message. ``min_voltage_V``: per-stage floor of the storage's terminal
     voltage (the motors' voltage-dependent envelope, ``TractionMotor.min_voltage_ratio``);
     None: no floor."""
     P, T = series_params(bus, dt_s, beta, engine_off_at_zero, surplus_W)
     b, e = bus.battery, bus.egu
-    ocv = T[:OCV_TABLE_POINTS]
+    ocv = T.ocv
     W = stage_exo(bus, demand)
-    functions = sd.FUNCTIONS
+    model = sd.SOC
     if min_voltage_V is not None:
         W = np.column_stack([W, np.broadcast_to(np.asarray(min_voltage_V, dtype=float), W.shape[:1])])
-        functions = sd.VOLTAGE_FUNCTIONS
+        model = sd.SOC_VMIN
     U = np.asarray(controls_A, dtype=float)
     S = soc_shifts(bus, U, W.shape[0], dt_s)
 
@@ -104,9 +97,8 @@ def build_soc_problem(
             why += f"; the motors need a terminal voltage >= {W[k, 2]:.1f} V here (voltage-dependent envelope)"
         return why
 
-    return ShiftProblem(
-        functions=functions, controls=U, shift=S, exo=W, params=P, tables=T,
-        n_features=sd.N_FEATURES, x0=soc0, x_bounds=soc_bounds, x_final=soc_final,
+    return OneStateProblem(
+        model=model, controls=U, shift=S, exo=W, params=P, tables=T, x0=soc0, x_bounds=soc_bounds, x_final=soc_final,
         x_final_tol=soc_final_tol, terminal_weight=terminal_weight, control_range=JR, explain=explain,
     )
 

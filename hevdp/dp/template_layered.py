@@ -1,13 +1,16 @@
-# Kernel template of the two-state shift engine: a continuous "shift" state x whose increment
+# Kernel template of the layered engine: a continuous "shift" state x whose increment
 # does not depend on the state (x_{k+1} = x_k + S[k, j]) times a secondary state y on a fixed
 # uniform grid of "layers" (continuous and linearly interpolated, e.g. a temperature, or
 # discrete, e.g. an engine on/off timer, when the model only returns layer values), and two
 # controls: u on the grid U (the one that shifts x) and v on the grid V.
 #
-# This file is a TEMPLATE: ``hevdp.dp.codegen`` copies it into the kernel cache with the
-# placeholder names below bound to a model's numba functions. It is never imported as it stands.
+# This file is a TEMPLATE: ``hevdp.dp.codegen`` copies it into the kernel cache with the model
+# imports bound to a model's numba functions (``hevdp.dp.model.ModelSpec``) and
+# ``template_common.py`` pasted in. It is never imported as it stands.
 #
-# Model contract (all arguments are plain numbers and float64 arrays):
+# Model contract (the functions of a ``ModelSpec``, defaults in ``hevdp.dp.model``; p, t: the
+# model's parameters and tables, float64 arrays or NamedTuples; the others plain numbers and
+# float64 arrays):
 #   MODEL_FEATURES(x, p, t, out)              -> None; per-state features of x into out[:]
 #   MODEL_COST(k, F, i, y, u, v, w, p, t)     -> float; stage cost from the state whose
 #                                                features are column i of F, secondary value y,
@@ -16,8 +19,8 @@
 #   MODEL_CLASS(k, F, i, u, v, w, p, t)       -> int; 0: infeasible from every layer, 1: a
 #                                                "reset" (cost and next y are the same from
 #                                                every layer, e.g. the engine is on), 2: depends
-#                                                on the layer. Used only when the problem says
-#                                                it has reset transitions (``resets``): the
+#                                                on the layer. Used only when the model has
+#                                                one (``ModelSpec.reset_class``): the
 #                                                kernel then evaluates resets once per state
 #                                                instead of once per layer.
 #   MODEL_URANGE(k, F, i, y, v, w, p, t)      -> (u_lo, u_hi): an interval that contains every u
@@ -30,7 +33,7 @@
 #                                                every u in [ua, ub] at that state, y and v
 #                                                (feasibility may be ignored: a bound of the
 #                                                finite costs); -inf says nothing. Used only when
-#                                                the problem says it has one (``prune``), by the
+#                                                the model has one (``prune``), by the
 #                                                branch-and-bound stage of models whose next y
 #                                                does not depend on x (``_block_flags``).
 #   The functions are inlined into the parallel loops: keep them branch-free (selects, no early
@@ -38,62 +41,42 @@
 #   w = exogenous inputs of stage k (row of W), p = scalar parameters, t = model tables.
 #
 # The cost-to-go of stage k is stored per layer m (y = Y0 + m dy) on the stage's x grid with the
-# boundary-line virtual nodes of the one-state engine (template_shift.py), one pair of boundary
+# boundary-line virtual nodes of the one-state engine (template_common.py), one pair of boundary
 # states per layer. A next state (x', y') is admitted when y' lies in [YL, YH] of the next stage
 # and x' lies inside the boundary lines of every layer it is interpolated from; the value is the
 # bilinear interpolation (linear in x inside each layer, then linear in y). A model whose next
 # y is always a layer value (a discrete state) is never interpolated in y.
 #
 # Infeasibility marker: +inf; NaN never wins a comparison. No fastmath.
+#
+# Grouped arguments: model = (S, U, V, W, nf) (increments, the two control grids, exogenous
+# inputs, number of features; the parameters P and tables T are arguments of their own, see
+# template_common.py); stage = (g0k, d, n, ja, jb) (the x grid of stage k and its control
+# range ja..jb of u); layers = (Y0, dy, ny); nxt = (Jn, g0n, BLn, BHn, yl, yh) (cost-to-go,
+# first node, boundary lines per layer and admitted y range of stage k + 1); cur = (Jext_k,
+# BLk, BHk) (the same of stage k); ctx = (model, P, T, d, n, layers, nxt, ja, jb) for the
+# single-state functions; grid and store as in template_common.py.
 
 import numpy as np
 from numba import njit, prange
 
-from __MODEL_MODULE__ import __MODEL_FEATURES__ as MODEL_FEATURES
-from __MODEL_MODULE__ import __MODEL_COST__ as MODEL_COST
-from __MODEL_MODULE__ import __MODEL_NEXT__ as MODEL_NEXT
-from __MODEL_MODULE__ import __MODEL_CLASS__ as MODEL_CLASS
-from __MODEL_MODULE__ import __MODEL_URANGE__ as MODEL_URANGE
-from __MODEL_MODULE__ import __MODEL_COST_LB__ as MODEL_COST_LB
+#include model imports
+#include template_common
 
-INF = np.inf
-BLOCK = 256
 SUB = 32               # nodes per sub-block of the admissible-control ranges (divides BLOCK)
 CB = 8                 # controls per block of the branch-and-bound pass (prune)
 PROBE = 16             # prune: every PROBE-th control is evaluated first (the upper bound)
 PRUNE_RTOL = 1e-12     # prune: a block is skipped only when its bound exceeds the best value
                        # by this fraction of the bound's terms (far above rounding)
-EPS_INDEX = 1e-9       # tolerance (in x cells) of the next-state range test
 EPS_Y = 1e-9           # tolerance (in y cells) of the secondary range test
-SNAP = 1e-12           # positions within this fraction of a cell from a node are on the node
-SUBCELL_SAMPLES = 64   # scan density (per cell) for a feasible interval between nodes
 SUBCELL_MAX_CELLS = 8  # widest candidate range (cells) scanned for such an interval
 
 
 @njit(cache=True)
-def _features_grid(g0, d, n, nf, p, t, F):
-    col = np.empty(nf)
-    for i in range(n):
-        MODEL_FEATURES(g0 + i * d, p, t, col)
-        for q in range(nf):
-            F[q, i] = col[q]
-
-
-@njit(cache=True, inline="always")
-def _split(pos):
-    m = int(np.floor(pos))
-    frac = pos - m
-    if frac < SNAP:
-        frac = 0.0
-    elif frac > 1.0 - SNAP:
-        m += 1
-        frac = 0.0
-    return m, frac
-
-
-@njit(cache=True)
-def _value_at(xn, yn, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh):
+def _value_at(xn, yn, d, n, layers, nxt):
     """Interpolated cost-to-go of the next stage at (xn, yn); +inf outside its feasible set."""
+    Y0, dy, ny = layers
+    Jn, g0n, BLn, BHn, yl, yh = nxt
     if not (yn == yn):
         return INF
     if yn < yl - EPS_Y * dy or yn > yh + EPS_Y * dy:
@@ -177,13 +160,12 @@ def _admissible_j(k, F, y, v, w, P, T, U, j0, j1):
 
 
 @njit(cache=True)
-def _best_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb):
+def _best_at(k, x, y, ctx):
     """min over (u, v) of cost + J_{k+1} at one state (x, y); returns (cost, j, c)."""
-    F = np.empty((nf, 1))
-    col = np.empty(nf)
-    MODEL_FEATURES(x, P, T, col)
-    for q in range(nf):
-        F[q, 0] = col[q]
+    model, P, T, d, n, layers, nxt, ja, jb = ctx
+    S, U, V, W, nf = model
+    Jn, g0n, BLn, BHn, yl, yh = nxt
+    F = _features_at(x, nf, P, T)
     best = INF
     argj = -1
     argc = -1
@@ -195,7 +177,7 @@ def _best_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn,
         for j in range(ja_, jb_ + 1):
             # the cheap test first: most controls near a boundary lead outside the next stage's set
             yn = MODEL_NEXT(k, F, 0, y, U[j], v, w, P, T)
-            jn = _value_at(x + S[k, j], yn, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh)
+            jn = _value_at(x + S[k, j], yn, d, n, layers, nxt)
             if not (jn < INF):
                 continue
             tot = MODEL_COST(k, F, 0, y, U[j], v, w, P, T) + jn
@@ -207,13 +189,12 @@ def _best_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn,
 
 
 @njit(cache=True)
-def _feasible_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb):
+def _feasible_at(k, x, y, ctx):
     """True when some (u, v) leads from (x, y) feasibly into the next stage's feasible set."""
-    F = np.empty((nf, 1))
-    col = np.empty(nf)
-    MODEL_FEATURES(x, P, T, col)
-    for q in range(nf):
-        F[q, 0] = col[q]
+    model, P, T, d, n, layers, nxt, ja, jb = ctx
+    S, U, V, W, nf = model
+    Jn, g0n, BLn, BHn, yl, yh = nxt
+    F = _features_at(x, nf, P, T)
     w = W[k]
     j0, j1 = _jrange(k, x, S, ja, jb, BLn.min() - EPS_INDEX * d, BHn.max() + EPS_INDEX * d)
     for c in range(V.shape[0]):
@@ -221,7 +202,7 @@ def _feasible_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, 
         ja_, jb_ = _admissible_j(k, F, y, v, w, P, T, U, j0, j1)
         for j in range(ja_, jb_ + 1):
             yn = MODEL_NEXT(k, F, 0, y, U[j], v, w, P, T)
-            if not (_value_at(x + S[k, j], yn, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh) < INF):
+            if not (_value_at(x + S[k, j], yn, d, n, layers, nxt) < INF):
                 continue
             if MODEL_COST(k, F, 0, y, U[j], v, w, P, T) < INF:
                 return True
@@ -247,10 +228,11 @@ def _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol):
 
 
 @njit(cache=True, inline="always")
-def _next_value(yn, xn, frac, up, q, Y0, dy, ny, ylo, yhi, tol, Jn, BLn, BHn):
+def _next_value(yn, xn, frac, up, q, layers, ylo, yhi, tol, Jn, BLn, BHn):
     """Cost-to-go of the next stage at (xn, yn) for the inner loops (branch-free): node q and
     fraction frac in x, the two layers around yn (one when yn is on a layer); +inf when yn is
     outside [ylo, yhi] or xn outside the boundary lines of a layer it is read from."""
+    Y0, dy, ny = layers
     r, r2, fy, xl, xh = _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol)
     ok = (xn >= xl) & (xn <= xh)
     a = Jn[r, q]
@@ -279,10 +261,14 @@ def _layer_block(task, nblocks, Y0, dy, n):
 
 
 @njit(cache=True, parallel=True)
-def _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb, resets, A, JB):
+def _stage_general(k, model, P, T, F, stage, layers, nxt, Jk, resets, A, JB):
     """One backward stage over all layers, nodes and controls (u index ja..jb, every v).
     Parallel over (layer, block of 256 nodes); each task owns its block of Jk. Returns the
     number of evaluated transitions."""
+    S, U, V, W, nf = model
+    g0k, d, n, ja, jb = stage
+    Y0, dy, ny = layers
+    Jn, g0n, BLn, BHn, yl, yh = nxt
     nblocks = (n + BLOCK - 1) // BLOCK
     ntasks = ny * nblocks
     counts = np.zeros(ntasks, dtype=np.int64)
@@ -320,7 +306,7 @@ def _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl,
                     yn = MODEL_NEXT(k, F, ii, y, u, v, w, P, T)
                     # (with resets, the reset transitions of the j range are evaluated again here:
                     # harmless, they carry the same value as in A)
-                    val = cost + _next_value(yn, g0k + i * d + s, frac, up, np.uint64(mf + i), Y0, dy, ny,
+                    val = cost + _next_value(yn, g0k + i * d + s, frac, up, np.uint64(mf + i), layers,
                                              ylo, yhi, tol, Jn, BLn, BHn)
                     rr = np.uint64(i - i0)
                     b0 = best[rr]
@@ -336,10 +322,12 @@ def _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl,
 
 
 @njit(cache=True)
-def _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH):
+def _subblock_controls(k, F, U, P, T, y, v, w, jr, blk, JL, JH):
     """Per sub-block of SUB nodes of i0..i1-1: JL/JH = the control indices (within ja..jb)
     inside the union of MODEL_URANGE over its nodes (empty: JL > JH). Returns the overall
-    (first, last) control index (empty: first > last)."""
+    (first, last) control index (empty: first > last). jr = (ja, jb), blk = (i0, i1)."""
+    ja, jb = jr
+    i0, i1 = blk
     jmin = jb + 1
     jmax = ja - 1
     for sb in range(JL.shape[0]):
@@ -395,20 +383,23 @@ def _active_nodes(JL, JH, FLc, e, j, i0, ia, ib):
 
 
 @njit(cache=True, parallel=True)
-def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb, step, FL,
-                flags):
-    """``_stage`` for a model whose next y does not depend on x (U ascending):
+def _stage_yfix(k, model, P, T, F, stage, layers, nxt, Jk, step, FL, flags):
+    """``_stage_general`` for a model whose next y does not depend on x (U ascending):
     * the next y is computed once per layer and control pair; pairs leaving [yl, yh] are skipped;
     * the node range is clipped to the boundary lines of the two layers read, so the node loop
       has no range tests;
     * per sub-block of SUB nodes, only the controls inside the union of the model's admissible
       ranges (MODEL_URANGE) are evaluated.
-    Same values as ``_stage`` (test): only transitions with an infinite value are left out. A
+    Same values as ``_stage_general`` (test): only transitions with an infinite value are left out. A
     kernel of its own: with both loops in one parallel body the node loop of this one did not
     vectorise (4x slower per transition, docs/dev/benchmarks-log-2026-12-13.md).
     Branch and bound (``prune``): step = PROBE evaluates every PROBE-th control only (the probe:
     an upper bound of each node's value in Jk); flags: only the sub-blocks flagged by
     ``_block_flags`` for the control's block (FL[task, c, (j - ja) // CB]), merged with Jk."""
+    S, U, V, W, nf = model
+    g0k, d, n, ja, jb = stage
+    Y0, dy, ny = layers
+    Jn, g0n, BLn, BHn, yl, yh = nxt
     nblocks = (n + BLOCK - 1) // BLOCK
     ntasks = ny * nblocks
     counts = np.zeros(ntasks, dtype=np.int64)
@@ -435,7 +426,7 @@ def _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn
                     FLc[e, q] = f
                     anyf |= f
                 FLany[e] = anyf
-            jmin, jmax = _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH)
+            jmin, jmax = _subblock_controls(k, F, U, P, T, y, v, w, (ja, jb), (i0, i1), JL, JH)
             for j in range(jmin, jmax + 1, step):
                 e = (j - ja) // CB
                 if FLany[e] == 0:
@@ -490,14 +481,20 @@ def _row_min(Jn, r, qa, fa, ua, qb, fb, ub, qn, cross):
 
 
 @njit(cache=True, parallel=True)
-def _block_table(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, g0n, BLn, BHn, yl, yh, ja, jb, BTI, BTR, BTF):
+def _block_table(k, model, P, T, F, stage, layers, nxt, BTI, BTR, BTF):
     """For ``_block_flags``, per layer m, v index c and block e of CB controls (from ja, within
     ja..jb): what the block's admitted control pairs (next y inside the next stage's range,
     some node inside the boundary lines of the layers read, as in ``_stage_yfix``) have in
     common, found once per stage for all nodes. BTI[m, c, e] = (first, last admitted control,
     the union of their node ranges lo, hi); BTR[m, c, e] = (lower layer r of their next y, 0:
     all on layer r, 1: in the cell (r, r + 1), 2: in more than one cell, -1: none admitted);
-    BTF[m, c, e] = their smallest and largest fraction fy in y."""
+    BTF[m, c, e] = their smallest and largest fraction fy in y. (Outputs of a parallel kernel
+    are arguments of their own: numba 0.68 loses the writes of a prange loop to an array
+    unpacked from a tuple argument, docs/engine.md.)"""
+    S, U, V, W, nf = model
+    g0k, d, n, ja, jb = stage
+    Y0, dy, ny = layers
+    Jn, g0n, BLn, BHn, yl, yh = nxt
     nv = V.shape[0]
     ne = BTI.shape[2]
     w = W[k]
@@ -548,8 +545,7 @@ def _block_table(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, g0n, BLn, BHn, y
 
 
 @njit(cache=True, parallel=True)
-def _block_flags(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb, FL, BTI,
-                 BTR, BTF):
+def _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT):
     """The bound pass of the branch and bound of ``_stage_yfix`` (models with MODEL_COST_LB):
     FL[task, c, e, q] = 1 when some node of sub-block q may improve on the probe's value in Jk
     with a control pair of block e (controls ja + e CB .. + CB - 1) and v index c, else 0.
@@ -562,7 +558,13 @@ def _block_flags(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BH
     whose next y spread over two cells of layers, or whose x range spans more than one cell,
     or a node at the edge of the grid, is flagged without a bound. A flagged block is evaluated
     in full; the minimum over the rest cannot be below the probe's value, so the cost-to-go is
-    the same bit for bit (test). Returns the number of (node, block) bounds evaluated."""
+    the same bit for bit (test). Returns the number of (node, block) bounds evaluated.
+    BT = (BTI, BTR, BTF) of ``_block_table``."""
+    S, U, V, W, nf = model
+    g0k, d, n, ja, jb = stage
+    Y0, dy, ny = layers
+    Jn, g0n, BLn, BHn, yl, yh = nxt
+    BTI, BTR, BTF = BT
     nblocks = (n + BLOCK - 1) // BLOCK
     ntasks = ny * nblocks
     counts = np.zeros(ntasks, dtype=np.int64)
@@ -580,7 +582,7 @@ def _block_flags(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BH
             for e in range(FL.shape[2]):
                 for q in range(FL.shape[3]):
                     FL[task, c, e, q] = 0
-            jmin, jmax = _subblock_controls(k, F, U, y, v, w, P, T, ja, jb, i0, i1, JL, JH)
+            jmin, jmax = _subblock_controls(k, F, U, P, T, y, v, w, (ja, jb), (i0, i1), JL, JH)
             for e in range((jmin - ja) // CB, (jmax - ja) // CB + 1):
                 # the block's admitted pairs (_block_table; a superset for this node block)
                 code = BTR[mrow, c, e, 1]
@@ -651,12 +653,16 @@ def _block_flags(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BH
 
 
 @njit(cache=True, parallel=True)
-def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, ja, jb, Jv):
+def _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv):
     """``_stage_yfix`` for a model whose stage cost does not depend on y either (the thermal
     model with a constant resistance): the cost of each (node, u, v) is evaluated once and
     reused for every layer, so a transition costs little more than its cost-to-go read.
     Parallel over (block of nodes, v); Jv[c] holds the minimum over u for v index c, and the
-    minimum over v is taken at the end. Same values as ``_stage`` (test)."""
+    minimum over v is taken at the end. Same values as ``_stage_general`` (test)."""
+    S, U, V, W, nf = model
+    g0k, d, n, ja, jb = stage
+    Y0, dy, ny = layers
+    Jn, g0n, BLn, BHn, yl, yh = nxt
     nblocks = (n + BLOCK - 1) // BLOCK
     nv = V.shape[0]
     ntasks = nblocks * nv
@@ -676,7 +682,7 @@ def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, 
         JH = np.empty(nsub, dtype=np.int64)
         ones = np.ones((1, nsub), dtype=np.int64)
         cnt = 0
-        jmin, jmax = _subblock_controls(k, F, U, Y0, v, w, P, T, ja, jb, i0, i1, JL, JH)
+        jmin, jmax = _subblock_controls(k, F, U, P, T, Y0, v, w, (ja, jb), (i0, i1), JL, JH)
         for j in range(jmin, jmax + 1):
             s = S[k, j]
             u = U[j]
@@ -727,10 +733,14 @@ def _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, 
 
 
 @njit(cache=True, parallel=True)
-def _reset_phase(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, ja, jb, A, JB):
+def _reset_phase(k, model, P, T, F, stage, layers, nxt, A, JB):
     """Reset transitions (MODEL_CLASS == 1) once per state: A[i] = their best cost + J_{k+1};
     JB[b, c] = first/last u index of a layer-dependent transition (class 2) in block b for v
     index c (empty: first > last). Returns the number of evaluated transitions."""
+    S, U, V, W, nf = model
+    g0k, d, n, ja, jb = stage
+    Y0, dy, ny = layers
+    Jn, g0n, BLn, BHn, yl, yh = nxt
     nblocks = (n + BLOCK - 1) // BLOCK
     counts = np.zeros(nblocks, dtype=np.int64)
     w = W[k]
@@ -765,7 +775,7 @@ def _reset_phase(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BH
                     cls = MODEL_CLASS(k, F, ii, u, v, w, P, T)
                     cost = MODEL_COST(k, F, ii, Y0, u, v, w, P, T)
                     yn = MODEL_NEXT(k, F, ii, Y0, u, v, w, P, T)
-                    val = cost + _next_value(yn, g0k + i * d + s, frac, up, np.uint64(mf + i), Y0, dy, ny,
+                    val = cost + _next_value(yn, g0k + i * d + s, frac, up, np.uint64(mf + i), layers,
                                              ylo, yhi, tol, Jn, BLn, BHn)
                     val = val if cls == 1 else INF
                     rr = np.uint64(i - i0)
@@ -784,133 +794,80 @@ def _reset_phase(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BH
 
 
 @njit(cache=True)
-def _boundary(k, x_out, x_in, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, iters, ja, jb):
-    """Bisection between an infeasible x_out and a feasible x_in (layer value y); returns the
-    feasible end of the final bracket."""
-    a = x_out
-    b = x_in
-    for _ in range(iters):
-        mid = 0.5 * (a + b)
-        if _feasible_at(k, mid, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb):
-            b = mid
-        else:
-            a = mid
-    return b
-
-
-@njit(cache=True)
-def _row_boundaries(k, mrow, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh,
-                    Jrow, Jext_row, iters, smin, smax, ja, jb):
-    """Boundary lines and virtual nodes of one layer (see template_shift.py). Returns
-    (lower boundary, upper boundary); (+inf, -inf) and an all-inf row for an empty layer."""
+def _row_boundaries(k, mrow, model, P, T, stage, layers, nxt, Jrow, Jext_row, iters, srange):
+    """Boundary lines and virtual nodes of one layer (template_common._boundary_lines). Returns
+    (lower boundary, upper boundary); (+inf, -inf) and an all-inf row for an empty layer.
+    srange = (smallest, largest) increment of the stage's controls."""
+    g0k, d, n, ja, jb = stage
+    Y0, dy, ny = layers
+    Jn, g0n, BLn, BHn, yl, yh = nxt
+    smin, smax = srange
+    ctx = (model, P, T, d, n, layers, nxt, ja, jb)
     y = Y0 + mrow * dy
-    ilo = -1
-    ihi = -1
-    for i in range(n):
-        if Jrow[i] < INF:
-            if ilo < 0:
-                ilo = i
-            ihi = i
+    ilo, ihi = _feasible_nodes(Jrow, n)
+    if ilo >= 0:
+        return _boundary_lines(k, y, g0k, d, n, ilo, ihi, Jrow, Jext_row, ctx, iters)
     for i in range(n + 1):
         Jext_row[i] = INF
-    if ilo < 0:
-        # A feasible interval narrower than a cell (next to a narrow final band)? Only states
-        # from which some shift lands inside the next stage's bands can be feasible; the scan
-        # is limited to them and skipped when they span more than SUBCELL_MAX_CELLS cells (an
-        # empty layer far from the end, e.g. a temperature that cannot reach the final band:
-        # the layer is then treated as infeasible, which is conservative).
-        xa = max(g0k, BLn.min() - smax)
-        xb = min(g0k + (n - 1) * d, BHn.max() - smin)
-        if not (xb >= xa) or xb - xa > SUBCELL_MAX_CELLS * d:
-            return INF, -INF
-        # sample finer than the narrowest band of the next stage (a feasible interval next to
-        # it is at least that wide when the increments are exact)
-        h = d / SUBCELL_SAMPLES
-        for m2 in range(ny):
-            wdt = BHn[m2] - BLn[m2]
-            if wdt > 0.0 and 0.5 * wdt < h:
-                h = 0.5 * wdt
-        qa = max(1, int(np.floor((xa - g0k) / h)))
-        qb = min(int((n - 1) * d / h) - 1, int(np.ceil((xb - g0k) / h)))
-        total = qb + 1
-        for q in range(qa, qb + 1):
-            x = g0k + q * h
-            if _feasible_at(k, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb):
-                blo = _boundary(k, x - h, x, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, iters, ja, jb)
-                rq = q
-                while rq + 1 < total and _feasible_at(k, g0k + (rq + 1) * h, y, S, U, V, W, P, T, nf, Jn, g0n, d, n,
-                                                      Y0, dy, ny, BLn, BHn, yl, yh, ja, jb):
-                    rq += 1
-                bhi = _boundary(k, g0k + (rq + 1) * h, g0k + rq * h, y, S, U, V, W, P, T, nf, Jn, g0n, d, n,
-                                Y0, dy, ny, BLn, BHn, yl, yh, iters, ja, jb)
-                Jblo, _, _ = _best_at(k, blo, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb)
-                Jbhi, _, _ = _best_at(k, bhi, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb)
-                if not (Jblo < INF and Jbhi < INF):
-                    return INF, -INF
-                m = min(max(int(np.floor((blo - g0k) / d)), 0), n - 2)
-                slope = (Jbhi - Jblo) / (bhi - blo) if bhi - blo > 1e-15 else 0.0
-                xm = g0k + m * d
-                Jext_row[m] = Jblo + slope * (xm - blo)
-                Jext_row[m + 1] = Jblo + slope * (xm + d - blo)
-                return blo, bhi
+    # A feasible interval narrower than a cell (next to a narrow final band)? Only states
+    # from which some shift lands inside the next stage's bands can be feasible; the scan
+    # is limited to them and skipped when they span more than SUBCELL_MAX_CELLS cells (an
+    # empty layer far from the end, e.g. a temperature that cannot reach the final band:
+    # the layer is then treated as infeasible, which is conservative).
+    xa = max(g0k, BLn.min() - smax)
+    xb = min(g0k + (n - 1) * d, BHn.max() - smin)
+    if not (xb >= xa) or xb - xa > SUBCELL_MAX_CELLS * d:
         return INF, -INF
-    for i in range(n):
-        Jext_row[i] = Jrow[i]
-    xlo = g0k + ilo * d
-    xhi = g0k + ihi * d
-    blo = xlo
-    Jblo = Jrow[ilo]
-    if ilo > 0:
-        blo = _boundary(k, xlo - d, xlo, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, iters, ja, jb)
-        Jblo, _, _ = _best_at(k, blo, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb)
-    bhi = xhi
-    Jbhi = Jrow[ihi]
-    if ihi < n - 1:
-        bhi = _boundary(k, xhi + d, xhi, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, iters, ja, jb)
-        Jbhi, _, _ = _best_at(k, bhi, y, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb)
-    if not (Jblo < INF):
-        blo = xlo
-        Jblo = Jrow[ilo]
-    if not (Jbhi < INF):
-        bhi = xhi
-        Jbhi = Jrow[ihi]
-    if ilo > 0:
-        if xlo - blo > 1e-12 * d:
-            Jext_row[ilo - 1] = Jrow[ilo] + (Jblo - Jrow[ilo]) * d / (xlo - blo)
-        else:
-            Jext_row[ilo - 1] = Jrow[ilo]
-    if ihi < n - 1:
-        if bhi - xhi > 1e-12 * d:
-            Jext_row[ihi + 1] = Jrow[ihi] + (Jbhi - Jrow[ihi]) * d / (bhi - xhi)
-        else:
-            Jext_row[ihi + 1] = Jrow[ihi]
-    else:
-        Jext_row[n] = Jrow[n - 1]
+    # sample finer than the narrowest band of the next stage (a feasible interval next to
+    # it is at least that wide when the increments are exact)
+    h = d / SUBCELL_SAMPLES
+    for m2 in range(ny):
+        wdt = BHn[m2] - BLn[m2]
+        if wdt > 0.0 and 0.5 * wdt < h:
+            h = 0.5 * wdt
+    qa = max(1, int(np.floor((xa - g0k) / h)))
+    qb = min(int((n - 1) * d / h) - 1, int(np.ceil((xb - g0k) / h)))
+    found, blo, bhi = _subcell_interval(k, y, g0k, h, qa, qb, qb + 1, ctx, iters)
+    if not found:
+        return INF, -INF
+    Jblo, _, _ = _best_at(k, blo, y, ctx)
+    Jbhi, _, _ = _best_at(k, bhi, y, ctx)
+    if not (Jblo < INF and Jbhi < INF):
+        return INF, -INF
+    _cell_line(g0k, d, n, blo, Jblo, bhi, Jbhi, Jext_row)
     return blo, bhi
 
 
 @njit(cache=True, parallel=True)
-def _boundaries(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jk, Jext_k, BLk, BHk, iters,
-                ja, jb):
+def _boundaries(k, model, P, T, stage, layers, nxt, Jk, Jext_k, BLk, BHk, iters):
+    """Boundary lines and virtual nodes of every layer of stage k (parallel over layers) into
+    Jext_k, BLk, BHk (arguments of their own, not a tuple: see ``_block_table``)."""
+    S = model[0]
+    ja = stage[3]
+    jb = stage[4]
+    ny = layers[2]
     smin = INF
     smax = -INF
     for j in range(ja, jb + 1):
         smin = min(smin, S[k, j])
         smax = max(smax, S[k, j])
     for mrow in prange(ny):
-        lo, hi = _row_boundaries(k, mrow, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn,
-                                 yl, yh, Jk[mrow], Jext_k[mrow], iters, smin, smax, ja, jb)
+        lo, hi = _row_boundaries(k, mrow, model, P, T, stage, layers, nxt, Jk[mrow], Jext_k[mrow], iters,
+                                 (smin, smax))
         BLk[mrow] = lo
         BHk[mrow] = hi
 
 
 @njit(cache=True)
-def _y_edge(k, m_in, m_out, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh,
-            Jext_k, BLk, BHk, iters, ja, jb):
+def _y_edge(k, m_in, m_out, model, P, T, stage, layers, nxt, cur, iters):
     """Boundary line in y: layer m_in is feasible, its neighbour m_out is empty. Bisects the
     secondary boundary y_b between them (at the cheapest node of layer m_in), writes layer m_out
     as virtual values extending, per node, the line from J(x, y_m_in) to J(x, y_b), and
     returns y_b (the new admissible y limit of stage k)."""
+    g0k, d, n, ja, jb = stage
+    Y0, dy, ny = layers
+    Jext_k, BLk, BHk = cur
+    ctx = (model, P, T, d, n, layers, nxt, ja, jb)
     y_in = Y0 + m_in * dy
     y_out = Y0 + m_out * dy
     ibest = -1
@@ -926,7 +883,7 @@ def _y_edge(k, m_in, m_out, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n
     b = y_in
     for _ in range(iters):
         mid = 0.5 * (a + b)
-        if _feasible_at(k, x, mid, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn, yl, yh, ja, jb):
+        if _feasible_at(k, x, mid, ctx):
             b = mid
         else:
             a = mid
@@ -944,8 +901,7 @@ def _y_edge(k, m_in, m_out, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n
         if not (ji < INF):
             continue
         if i < n and g0k + i * d >= BLk[m_in] - EPS_INDEX * d and g0k + i * d <= BHk[m_in] + EPS_INDEX * d:
-            jb_, _, _ = _best_at(k, g0k + i * d, yb, S, U, V, W, P, T, nf, Jn, g0n, d, n, Y0, dy, ny, BLn, BHn,
-                                 yl, yh, ja, jb)
+            jb_, _, _ = _best_at(k, g0k + i * d, yb, ctx)
             if jb_ < INF:
                 last = (jb_ - ji) * scale
                 have = True
@@ -965,9 +921,10 @@ def _y_edge(k, m_in, m_out, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n
 
 
 @njit(cache=True)
-def _y_edges(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, yl, yh, Jext_k, BLk, BHk,
-             YL, YH, iters, ja, jb):
+def _y_edges(k, model, P, T, stage, layers, nxt, cur, YL, YH, iters):
     """Boundary lines in y at both ends of the range of non-empty layers of stage k."""
+    Y0, dy, ny = layers
+    Jext_k, BLk, BHk = cur
     m_lo = -1
     m_hi = -1
     for m in range(ny):
@@ -979,24 +936,29 @@ def _y_edges(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn, 
         return
     eps = EPS_Y * dy
     if m_hi + 1 < ny and Y0 + (m_hi + 1) * dy <= YH[k] + eps:
-        YH[k] = _y_edge(k, m_hi, m_hi + 1, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn,
-                        yl, yh, Jext_k, BLk, BHk, iters, ja, jb)
+        YH[k] = _y_edge(k, m_hi, m_hi + 1, model, P, T, stage, layers, nxt, cur, iters)
     if m_lo - 1 >= 0 and Y0 + (m_lo - 1) * dy >= YL[k] - eps:
-        YL[k] = _y_edge(k, m_lo, m_lo - 1, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jn, g0n, BLn, BHn,
-                        yl, yh, Jext_k, BLk, BHk, iters, ja, jb)
+        YL[k] = _y_edge(k, m_lo, m_lo - 1, model, P, T, stage, layers, nxt, cur, iters)
 
 
 @njit(cache=True)
-def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, iters, JR, y_edges, resets,
-             yfix, yshared, prune, k_lo, k_hi):
+def backward(model, P, T, grid, layers, yrange, store, iters, JR, opts, k_lo, k_hi):
     """Backward recursion over the stages k_hi - 1 down to k_lo (the Python driver calls it
-    block by block so that an interrupt is seen between blocks). Jext[k_hi], BL[k_hi], BH[k_hi]
-    (the terminal ones for k_hi = N) are filled on entry;
-    YL/YH[k]: admissible secondary range of stage k. yfix: the model's next y does not depend on
-    x (``_stage_yfix``); yshared: nor does its stage cost depend on y (``_stage_yshared``);
-    prune: with yfix (and not yshared), MODEL_COST_LB bounds the stage cost: branch and bound
-    (probe, ``_block_flags``, the flagged blocks). Returns (transitions evaluated, bounds
-    evaluated, first empty stage or -1)."""
+    block by block so that an interrupt is seen between blocks). store = (Jext, BL, BH):
+    Jext[k_hi], BL[k_hi], BH[k_hi] (the terminal ones for k_hi = N) are filled on entry;
+    yrange = (YL, YH): YL/YH[k] admissible secondary range of stage k.
+    opts = (y_edges, resets, yfix, yshared, prune): y_edges: boundary lines in y (a continuous
+    y); resets: MODEL_CLASS marks reset transitions (``_reset_phase``); yfix: the model's next
+    y does not depend on x (``_stage_yfix``); yshared: nor does its stage cost depend on y
+    (``_stage_yshared``); prune: with yfix (and not yshared), MODEL_COST_LB bounds the stage
+    cost: branch and bound (probe, ``_block_flags``, the flagged blocks). Returns (transitions
+    evaluated, bounds evaluated, first empty stage or -1)."""
+    S, U, V, W, nf = model
+    G0, d, n = grid
+    Y0, dy, ny = layers
+    YL, YH = yrange
+    Jext, BL, BH = store
+    y_edges, resets, yfix, yshared, prune = opts
     F = np.empty((nf, n))
     Jk = np.empty((ny, n))
     A = np.full(n, INF)
@@ -1008,37 +970,30 @@ def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, i
     BTI = np.empty((nbt, V.shape[0], U.shape[0] // CB + 1, 4), dtype=np.int64)
     BTR = np.empty((nbt, V.shape[0], U.shape[0] // CB + 1, 2), dtype=np.int64)
     BTF = np.empty((nbt, V.shape[0], U.shape[0] // CB + 1, 2))
+    BT = (BTI, BTR, BTF)
     total = 0
     bounds = 0
     for k in range(k_hi - 1, k_lo - 1, -1):
         g0k = G0[k]
+        stage = (g0k, d, n, JR[k, 0], JR[k, 1])
+        nxt = (Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1], YL[k + 1], YH[k + 1])
         _features_grid(g0k, d, n, nf, P, T, F)
         if resets:
-            total += _reset_phase(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
-                                  BH[k + 1], YL[k + 1], YH[k + 1], JR[k, 0], JR[k, 1], A, JB)
+            total += _reset_phase(k, model, P, T, F, stage, layers, nxt, A, JB)
         if yshared and yfix and not resets:
-            total += _stage_yshared(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
-                                    BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], Jv)
+            total += _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv)
         elif yfix and not resets:
-            total += _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
-                                 BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], PROBE if prune else 1,
-                                 FL, False)
+            total += _stage_yfix(k, model, P, T, F, stage, layers, nxt, Jk, PROBE if prune else 1, FL, False)
             if prune:
-                _block_table(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, G0[k + 1], BL[k + 1], BH[k + 1],
-                             YL[k + 1], YH[k + 1], JR[k, 0], JR[k, 1], BTI, BTR, BTF)
-                bounds += _block_flags(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1],
-                                       BL[k + 1], BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], FL,
-                                       BTI, BTR, BTF)
-                total += _stage_yfix(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1],
-                                     BL[k + 1], BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], 1, FL, True)
+                _block_table(k, model, P, T, F, stage, layers, nxt, BTI, BTR, BTF)
+                bounds += _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT)
+                total += _stage_yfix(k, model, P, T, F, stage, layers, nxt, Jk, 1, FL, True)
         else:
-            total += _stage(k, S, U, V, W, P, T, F, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1],
-                            BH[k + 1], YL[k + 1], YH[k + 1], Jk, JR[k, 0], JR[k, 1], resets, A, JB)
-        _boundaries(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1],
-                    YL[k + 1], YH[k + 1], Jk, Jext[k], BL[k], BH[k], iters, JR[k, 0], JR[k, 1])
+            total += _stage_general(k, model, P, T, F, stage, layers, nxt, Jk, resets, A, JB)
+        _boundaries(k, model, P, T, stage, layers, nxt, Jk, Jext[k], BL[k], BH[k], iters)
+        cur = (Jext[k], BL[k], BH[k])
         if y_edges and k > 0:
-            _y_edges(k, S, U, V, W, P, T, nf, g0k, d, n, Y0, dy, ny, Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1],
-                     YL[k + 1], YH[k + 1], Jext[k], BL[k], BH[k], YL, YH, iters, JR[k, 0], JR[k, 1])
+            _y_edges(k, model, P, T, stage, layers, nxt, cur, YL, YH, iters)
         anyfeas = False
         for mrow in range(ny):
             if BL[k, mrow] <= BH[k, mrow]:
@@ -1051,10 +1006,14 @@ def backward(S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, i
 
 
 @njit(cache=True)
-def forward(x0, y0, S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL, BH, JR):
+def forward(x0, y0, model, P, T, grid, layers, yrange, store, JR):
     """Optimal trajectory from (x0, y0): re-minimise stage cost + interpolated cost-to-go at the
     actual (off-grid) state; y follows the model's exact dynamics.
     Returns (X[N+1], Y[N+1], u index[N], v index[N], stage costs[N], first failing stage or -1)."""
+    S, U, V, W, nf = model
+    G0, d, n = grid
+    YL, YH = yrange
+    Jext, BL, BH = store
     N = W.shape[0]
     X = np.empty(N + 1)
     Yt = np.empty(N + 1)
@@ -1063,18 +1022,14 @@ def forward(x0, y0, S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL
     L = np.zeros(N)
     X[0] = x0
     Yt[0] = y0
-    F = np.empty((nf, 1))
-    col = np.empty(nf)
     for k in range(N):
-        c, j, cv = _best_at(k, X[k], Yt[k], S, U, V, W, P, T, nf, Jext[k + 1], G0[k + 1], d, n, Y0, dy, ny,
-                            BL[k + 1], BH[k + 1], YL[k + 1], YH[k + 1], JR[k, 0], JR[k, 1])
+        nxt = (Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1], YL[k + 1], YH[k + 1])
+        c, j, cv = _best_at(k, X[k], Yt[k], (model, P, T, d, n, layers, nxt, JR[k, 0], JR[k, 1]))
         if j < 0 or not (c < INF):
             return X, Yt, Ju, Jv, L, k
         Ju[k] = j
         Jv[k] = cv
-        MODEL_FEATURES(X[k], P, T, col)
-        for q in range(nf):
-            F[q, 0] = col[q]
+        F = _features_at(X[k], nf, P, T)
         L[k] = MODEL_COST(k, F, 0, Yt[k], U[j], V[cv], W[k], P, T)
         Yt[k + 1] = MODEL_NEXT(k, F, 0, Yt[k], U[j], V[cv], W[k], P, T)
         X[k + 1] = X[k] + S[k, j]
@@ -1082,24 +1037,22 @@ def forward(x0, y0, S, U, V, W, P, T, nf, G0, d, n, Y0, dy, ny, YL, YH, Jext, BL
 
 
 @njit(cache=True)
-def reach_forward(x0, y0, S, U, V, W, P, T, nf, xmin, xmax, Y0, dy, ny):
+def reach_forward(x0, y0, model, P, T, xmin, xmax, layers):
     """Superset of the x interval reachable from x0 (secondary state relaxed to any layer).
     Returns (LO[N+1], HI[N+1], first empty stage or -1)."""
+    S, U, V, W, nf = model
+    Y0, dy, ny = layers
     N = W.shape[0]
     LO = np.empty(N + 1)
     HI = np.empty(N + 1)
     LO[0] = x0
     HI[0] = x0
-    F = np.empty((nf, 1))
-    col = np.empty(nf)
     for k in range(N):
         lo = INF
         hi = -INF
         for e in range(2):
             x = LO[k] if e == 0 else HI[k]
-            MODEL_FEATURES(x, P, T, col)
-            for q in range(nf):
-                F[q, 0] = col[q]
+            F = _features_at(x, nf, P, T)
             for mrow in range(ny):
                 y = y0 if k == 0 else Y0 + mrow * dy
                 for c in range(V.shape[0]):

@@ -1,0 +1,255 @@
+"""What the one-state and the layered engine share: stage grids and IDP windows, the final
+band / penalty / free end of the shift state, the solution and IDP result types, the
+infeasibility diagnosis, and ``run``, the choice between IDP and one full-grid pass.
+
+An engine module (``onestate``, ``layered``) adds its problem type, its kernel template and
+``solve(problem, grids)``; ``hevdp.dp.solve`` picks the engine from the problem's type.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import InfeasibleError
+
+# Boundary states by bisection to 2**-BISECT_ITERS of a grid cell (template_common._bisect). 32
+# halvings put the boundary at the resolution of a float64 SOC on a grid of 1e-5 (2**-32 of a
+# cell is 2e-15) for the one-state engine; the layered engine stops at 16 (1.5e-5 of a cell)
+# because each halving there tests every (u, v) pair of every layer: see docs/engine.md.
+BISECT_ITERS = 32
+BISECT_ITERS_LAYERED = 16
+
+
+def template_constant(name: str) -> float:
+    """A constant of the kernels (``template_common.py``: EPS_INDEX, SNAP, ...; the templates
+    cannot be imported), for Python code that must agree with them."""
+    text = (Path(__file__).resolve().parent / "template_common.py").read_text()
+    return float(re.search(rf"^{name} = ([0-9.e+-]+)", text, re.M).group(1))
+
+
+@dataclass(frozen=True)
+class StageGrids:
+    """Uniform grids of n nodes with spacing d; stage k starts at g0[k] (N + 1 stages)."""
+
+    g0: np.ndarray
+    d: float
+    n: int
+
+    @staticmethod
+    def nodes(lo: float, hi: float, d: float) -> int:
+        """Nodes of the full grid of spacing about ``d`` on [lo, hi]."""
+        return int(round((hi - lo) / d)) + 1
+
+    @classmethod
+    def full(cls, lo: float, hi: float, d: float, n_stages: int) -> "StageGrids":
+        n = cls.nodes(lo, hi, d)
+        return cls(np.full(n_stages + 1, lo), (hi - lo) / (n - 1), n)
+
+    @classmethod
+    def tube(cls, center: np.ndarray, width: float, n: int, lo: float, hi: float) -> "StageGrids":
+        """Window of the given width around ``center`` per stage, shifted to stay in [lo, hi]."""
+        width = min(width, hi - lo)
+        g0 = np.clip(center - 0.5 * width, lo, hi - width)
+        return cls(g0, width / (n - 1), n)
+
+    def kernel_grid(self) -> tuple:
+        """(G0, d, n) as the kernels take it."""
+        return np.ascontiguousarray(self.g0, dtype=np.float64), float(self.d), int(self.n)
+
+
+@dataclass
+class Solution:
+    """One DP pass: the optimal trajectory from x0 and what the pass did.
+
+    x: states, N + 1; control_index, control: the (first) control per stage, N; stage_cost, N;
+    cost: sum of the stage costs (+ terminal cost); transitions: evaluated (state, control)
+    pairs in the backward pass; grids: the pass's state grids. One-state engine: cost_to_go_x0
+    (interpolated J(0, x0), equals ``cost`` up to interpolation error), bounds_lo / bounds_hi
+    (boundary lines, N + 1). Layered engine: y (secondary states, N + 1), control2_index,
+    control2 (the second control), bounds (lower bounds evaluated by the branch and bound)."""
+
+    x: np.ndarray
+    control_index: np.ndarray
+    control: np.ndarray
+    stage_cost: np.ndarray
+    cost: float
+    transitions: int
+    runtime_s: float
+    grids: StageGrids
+    cost_to_go_x0: float = float("nan")
+    bounds_lo: np.ndarray | None = None
+    bounds_hi: np.ndarray | None = None
+    y: np.ndarray | None = None
+    control2_index: np.ndarray | None = None
+    control2: np.ndarray | None = None
+    bounds: int = 0
+
+
+@dataclass
+class IDPResult:
+    """The passes of an IDP (or the one pass of a plain DP), the last one final."""
+
+    iterations: list[Solution]
+
+    @property
+    def final(self) -> Solution:
+        return self.iterations[-1]
+
+    @property
+    def runtime_s(self) -> float:
+        return sum(s.runtime_s for s in self.iterations)
+
+    @property
+    def transitions(self) -> int:
+        return sum(s.transitions for s in self.iterations)
+
+
+def terminal_cost(problem, grids: StageGrids) -> tuple[np.ndarray, float, float]:
+    """Cost-to-go of the last stage on its grid with the padding node (n + 1 values) and the
+    band [lo, hi] of admitted final states: a soft penalty ``terminal_weight (x - x_final)**2``,
+    a free end (0 everywhere) or the hard band x_final +- x_final_tol. Raises InfeasibleError
+    when the band misses the last stage's grid."""
+    N = problem.n_stages
+    x = grids.g0[N] + grids.d * np.arange(grids.n)
+    lo_win, hi_win = x[0], x[-1]
+    J = np.empty(grids.n + 1)
+    if problem.terminal_weight is not None:
+        J[: grids.n] = problem.terminal_weight * (x - problem.x_final) ** 2
+        J[grids.n] = J[grids.n - 1]
+        return J, lo_win, hi_win
+    if problem.x_final is None:  # free final state
+        J[:] = 0.0
+        return J, lo_win, hi_win
+    lo = max(problem.x_final - problem.x_final_tol, lo_win)
+    hi = min(problem.x_final + problem.x_final_tol, hi_win)
+    if lo > hi:
+        raise InfeasibleError(
+            f"final state {problem.x_final} lies outside the state grid of the last stage "
+            f"[{lo_win:.6g}, {hi_win:.6g}]",
+            stage=N,
+        )
+    # J_N = 0 on the band; nodes within one cell of it carry 0 so that interpolation inside
+    # the band is exact (the next-state range test keeps everything outside the band out).
+    inside = (x >= lo - grids.d) & (x <= hi + grids.d)
+    J[: grids.n] = np.where(inside, 0.0, np.inf)
+    J[grids.n] = J[grids.n - 1]
+    return J, lo, hi
+
+
+def control_range(problem) -> np.ndarray:
+    """(N, 2) first and last control index per stage the kernels try: the problem's
+    ``control_range`` or every control."""
+    if problem.control_range is None:
+        JR = np.zeros((problem.n_stages, 2), dtype=np.int64)
+        JR[:, 1] = problem.controls.shape[0] - 1
+        return JR
+    return np.array(problem.control_range, dtype=np.int64)
+
+
+def kernel_data(a):
+    """A problem's params or tables as the kernels take them: an array as contiguous float64,
+    a NamedTuple (named floats and arrays) as it is."""
+    if isinstance(a, tuple):
+        return a
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def check_shift(problem, S: np.ndarray) -> None:
+    N, nu = problem.n_stages, problem.controls.shape[0]
+    if S.shape != (N, nu):
+        raise ValueError(f"shift must have shape (N, nu) = {(N, nu)}, got {S.shape}")
+
+
+def final_out_of_reach(problem, LO: np.ndarray, HI: np.ndarray) -> str | None:
+    """Why a hard final band cannot be met when it lies outside the states reachable at the
+    last stage (LO[N]..HI[N] of ``reach_forward``); None when it does not."""
+    if problem.x_final is None or problem.terminal_weight is not None:
+        return None
+    lo, hi = problem.x_final - problem.x_final_tol, problem.x_final + problem.x_final_tol
+    if LO[-1] <= hi and lo <= HI[-1]:
+        return None
+    return (f"the final state {problem.x_final} ± {problem.x_final_tol} lies outside the states reachable "
+            f"from x0 = {problem.x0}, {LO[-1]:.6g}..{HI[-1]:.6g} at the last stage")
+
+
+def infeasible(problem, stage: int, what: str, x_lo: float, x_hi: float) -> InfeasibleError:
+    """The error of an infeasible problem, with the model's physical reason (``explain``)."""
+    reason = problem.explain(stage, x_lo, x_hi) if problem.explain is not None else None
+    msg = f"infeasible problem: {what} (time step {stage})"
+    if reason:
+        msg += f": {reason}"
+    return InfeasibleError(msg, stage=stage, reason=reason)
+
+
+def diagnose(problem, reach: tuple, stage: int, from_start: bool, start: str, final: str) -> InfeasibleError:
+    """Turn a failing stage into the first stage from which the problem is infeasible.
+    ``reach``: (LO, HI, first empty stage or -1) of the engine's forward reachable set from x0;
+    ``start``, ``final``: the initial and the final state in words."""
+    LO, HI, empty = reach
+    lo, hi = problem.x_bounds
+    if empty >= 0:
+        return infeasible(problem, empty, "no admissible control from any reachable state", LO[empty], HI[empty])
+    what = final_out_of_reach(problem, LO, HI)
+    if what:
+        return infeasible(problem, problem.n_stages, what, LO[-1], HI[-1])
+    if from_start:
+        return infeasible(problem, stage, f"no admissible control keeps the trajectory from {start} able to reach "
+                                          f"{final}", lo, hi)
+    return infeasible(problem, stage, f"from this stage on no state can reach {final}", lo, hi)
+
+
+def solve_idp(
+    problem,
+    dx0: float,
+    iterations: int = 5,
+    reduction: float = 0.5,
+    on_iteration: Callable[[int, Solution], None] | None = None,
+    solve_fn: Callable | None = None,
+) -> IDPResult:
+    """Iterative DP (thesis 4.1.2): a full grid of spacing ``dx0``, then ``iterations - 1``
+    passes on a tube around the last trajectory whose width shrinks by ``reduction`` while
+    the number of nodes stays the same (so the spacing shrinks by ``reduction`` too). The tube
+    is on the shift state x (layers stay fixed). ``solve_fn(problem, grids)``: the one-pass
+    solver (default: ``hevdp.dp.solve``, the problem's engine)."""
+    if solve_fn is None:
+        from . import solve as solve_fn
+    lo, hi = problem.x_bounds
+    grids = StageGrids.full(lo, hi, dx0, problem.n_stages)
+    sols: list[Solution] = []
+    width = hi - lo
+    for it in range(iterations):
+        if it > 0:
+            width *= reduction
+            grids = StageGrids.tube(sols[-1].x, width, grids.n, lo, hi)
+        sol = solve_fn(problem, grids)
+        sols.append(sol)
+        if on_iteration is not None:
+            on_iteration(it, sol)
+    return IDPResult(sols)
+
+
+def run(problem, dx: float, method: str = "idp", iterations: int = 5, reduction: float = 0.5,
+        on_iteration: Callable[[int, Solution], None] | None = None,
+        memory_hint: str | None = None) -> IDPResult:
+    """Solve ``problem`` by IDP (``method="idp"``: ``iterations`` passes, the first on the full
+    grid of spacing ``dx`` over ``problem.x_bounds``) or by one DP pass on that grid
+    (``"dp"``). Refuses a problem whose arrays cannot fit in memory before any work
+    (``memory_hint``: what to change, for the message)."""
+    from . import solve
+    from .memory import GENERIC_HINT, check_problem
+
+    lo, hi = problem.x_bounds
+    check_problem(problem, StageGrids.nodes(lo, hi, dx), memory_hint or GENERIC_HINT)
+    if method == "idp":
+        return solve_idp(problem, dx, iterations, reduction, on_iteration)
+    if method != "dp":
+        raise ValueError(f"method must be 'idp' or 'dp', got {method!r}")
+    sol = solve(problem, StageGrids.full(lo, hi, dx, problem.n_stages))
+    if on_iteration:
+        on_iteration(0, sol)
+    return IDPResult([sol])

@@ -1,0 +1,134 @@
+"""A model as the engine sees it: ``ModelSpec``, declared next to the model's numba functions.
+
+A model gives its numba functions by reference (``@njit(cache=True)``, defined at the top level
+of an importable module: the engine writes a kernel module that imports them by name, so numba
+inlines them into the loops and caches the result, see ``codegen``). The optional parts take
+the engine's defaults below; the promises are named fields the engine spot-checks before each
+backward pass (``layered._check_promises``).
+
+One-state models (``OneStateProblem``)::
+
+    features(x, p, t, out)                 per-state features of x into out[:n_features]
+    cost(k, F, i, u, w, p, t) -> float     stage cost from the state of column i of F; +inf: infeasible
+
+Layered models (``LayeredProblem``; y the secondary state, v the second control)::
+
+    features(x, p, t, out)
+    cost(k, F, i, y, u, v, w, p, t) -> float
+    next(k, F, i, y, u, v, w, p, t) -> float                 next y (default: y, one layer)
+    control_range(k, F, i, y, v, w, p, t) -> (u_lo, u_hi)    a superset of the u with a finite
+                                                              cost (default: every u)
+    cost_lower_bound(k, F, i, y, ua, ub, v, w, p, t) -> float a bound of cost over u in [ua, ub]
+                                                              (default: none, no branch and bound)
+    reset_class(k, F, i, u, v, w, p, t) -> int               0 infeasible, 1 a reset (same cost
+                                                              and next y from every layer), 2 depends
+                                                              on the layer (default: none, no resets)
+
+k: stage; F: the features of a block of states (column i); w: the exogenous inputs of stage k
+(row k of ``exo``); p, t: the problem's ``params`` and ``tables``: a float64 array or a
+``NamedTuple`` of floats and arrays (named fields instead of index constants; numba compiles
+and caches them as any argument).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from numba import njit
+
+from .codegen import ModelFunctions
+
+
+@njit(cache=True, inline="always")
+def same_layer(k, F, i, y, u, v, w, p, t):
+    """Default next secondary value: y itself (a problem with one layer, e.g. a second control
+    without a second state)."""
+    return y
+
+
+@njit(cache=True, inline="always")
+def every_control(k, F, i, y, v, w, p, t):
+    """Default admissible control range: says nothing (every u)."""
+    return -np.inf, np.inf
+
+
+@njit(cache=True, inline="always")
+def no_lower_bound(k, F, i, y, ua, ub, v, w, p, t):
+    """Default cost lower bound: says nothing (never used: no branch and bound without one)."""
+    return -np.inf
+
+
+@njit(cache=True, inline="always")
+def layer_dependent(k, F, i, u, v, w, p, t):
+    """Default transition class: every transition depends on the layer (no resets)."""
+    return 2
+
+
+def _where(fn) -> tuple[str, str]:
+    """(module, name) of a top-level numba function."""
+    py = getattr(fn, "py_func", None)
+    if py is None:
+        raise TypeError(f"{fn!r} is not a numba function: decorate it with @njit(cache=True)")
+    if "<locals>" in py.__qualname__ or py.__module__ == "__main__":
+        raise TypeError(f"{py.__qualname__} must be defined at the top level of an importable module "
+                        f"(the engine's kernel module imports it by name), not in {py.__module__}")
+    return py.__module__, py.__name__
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A model's numba functions (by reference), optional parts and promises.
+
+    features, cost, n_features: required (see the module docstring for the signatures).
+    next, control_range, cost_lower_bound, reset_class: optional, layered engine only; None
+    takes the default (``same_layer``, ``every_control``, no branch and bound, no resets).
+    Giving ``cost_lower_bound`` turns the branch and bound on (with y_next_independent_of_x,
+    without cost_independent_of_y); giving ``reset_class`` turns the reset phase on.
+    Promises (layered engine; spot-checked, a broken one raises ValueError):
+    y_next_independent_of_x: ``next`` does not depend on x (the kernel then computes it once
+    per layer and control pair); cost_independent_of_y: with it, ``cost`` does not depend on y
+    either (one cost evaluation for all layers).
+    """
+
+    features: Callable
+    cost: Callable
+    n_features: int
+    next: Callable | None = None
+    control_range: Callable | None = None
+    cost_lower_bound: Callable | None = None
+    reset_class: Callable | None = None
+    y_next_independent_of_x: bool = False
+    cost_independent_of_y: bool = False
+
+    def __post_init__(self):
+        if int(self.n_features) < 1:
+            raise ValueError("n_features must be at least 1 (a model without features fills a dummy one)")
+        for name in ("features", "cost", "next", "control_range", "cost_lower_bound", "reset_class"):
+            fn = getattr(self, name)
+            if fn is not None:
+                _where(fn)
+        if self.cost_independent_of_y and not self.y_next_independent_of_x:
+            raise ValueError("cost_independent_of_y needs y_next_independent_of_x")
+
+    @property
+    def resets(self) -> bool:
+        return self.reset_class is not None
+
+    @property
+    def prunes(self) -> bool:
+        """Whether the layered engine runs its branch and bound for this model."""
+        return (self.cost_lower_bound is not None and self.y_next_independent_of_x
+                and not self.cost_independent_of_y)
+
+    def functions(self, layered: bool) -> ModelFunctions:
+        """The kernel template's placeholders bound to this model's functions (and defaults)."""
+        roles = [("__MODEL_FEATURES__", self.features), ("__MODEL_COST__", self.cost)]
+        if layered:
+            roles += [("__MODEL_NEXT__", self.next or same_layer),
+                      ("__MODEL_CLASS__", self.reset_class or layer_dependent),
+                      ("__MODEL_URANGE__", self.control_range or every_control),
+                      ("__MODEL_COST_LB__", self.cost_lower_bound or no_lower_bound)]
+        module = _where(self.cost)[0]
+        return ModelFunctions(module, tuple((ph, *_where(fn)) for ph, fn in roles))

@@ -1,0 +1,131 @@
+"""One-state engine: deterministic DP for one continuous state whose increment does not depend
+on the state (``x_{k+1} = x_k + S[k, j]``, e.g. a state of charge by Coulomb counting).
+
+For such problems the next state of control j is the same shift of every grid node, so the
+cost-to-go lookup is a contiguous read at a constant offset and weight: the kernel
+(``template_onestate.py``) loops over controls outside and states inside (vectorised, parallel
+over blocks of states). The edge of the feasible region is treated with the boundary-line
+method: per stage the lowest and highest feasible states are found by bisection and the
+cost-to-go is interpolated only inside them (see ``docs/engine.md``).
+
+Memory: the engine keeps, per stage, the cost-to-go on the stage's grid (with the two virtual
+boundary nodes) and the two boundary states: N x (n + 1) float64 plus 2 N. This is all the
+forward reconstruction needs (it re-minimises stage cost plus interpolated cost-to-go, thesis
+section 4.1.2, ref. [113]); no control index matrix is stored.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .blocks import backward_in_blocks
+from .codegen import load_kernels
+from .core import (BISECT_ITERS, Solution, StageGrids, check_shift, control_range, diagnose, kernel_data,
+                   terminal_cost)
+from .memory import check_problem
+from .model import ModelSpec
+
+
+@dataclass(frozen=True)
+class OneStateProblem:
+    """A one-state DP problem.
+
+    model     : the model (``ModelSpec``: features, cost, n_features).
+    controls  : control grid values, shape (nu,).
+    shift     : state increment per stage and control, shape (N, nu).
+    exo       : exogenous inputs per stage, shape (N, nw).
+    params, tables: the model's parameters and tables (a float64 array each, or NamedTuples of
+                floats and arrays), passed to its functions as p and t.
+    x0        : initial state; x_bounds: physical state range (lo, hi).
+    x_final   : target final state (None: free); x_final_tol: hard tolerance band half-width.
+    terminal_weight: if set, a soft terminal cost weight * (x_N - x_final)^2 replaces the band.
+    control_range: optional (N, 2) first/last control index that can be admissible per stage,
+                a superset the model guarantees (lets the kernel skip hopeless controls).
+    explain   : optional callable(stage, x_lo, x_hi) -> str giving the physical reason why no
+                control is admissible at ``stage`` from states in [x_lo, x_hi].
+    """
+
+    model: ModelSpec
+    controls: np.ndarray
+    shift: np.ndarray
+    exo: np.ndarray
+    params: object
+    tables: object
+    x0: float
+    x_bounds: tuple[float, float]
+    x_final: float | None
+    x_final_tol: float = 1e-5
+    terminal_weight: float | None = None
+    control_range: np.ndarray | None = None
+    explain: Callable[[int, float, float], str] | None = field(default=None, compare=False)
+
+    @property
+    def n_stages(self) -> int:
+        return self.exo.shape[0]
+
+
+def kernels(problem: OneStateProblem):
+    """The problem's kernel module (generated and compiled on first use)."""
+    return load_kernels("template_onestate", problem.model.functions(layered=False))
+
+
+def _model(problem: OneStateProblem) -> tuple:
+    """((S, U, W, nf), P, T) as the kernels take them."""
+    S, U, W = (np.ascontiguousarray(a, dtype=np.float64) for a in (problem.shift, problem.controls, problem.exo))
+    return (S, U, W, int(problem.model.n_features)), kernel_data(problem.params), kernel_data(problem.tables)
+
+
+def backward_pass(problem: OneStateProblem, grids: StageGrids):
+    """The backward recursion alone: (Jext (N+1, n+1), BL, BH, transitions, first bad stage or -1)."""
+    check_problem(problem, grids.n)  # before any allocation (and before the kernel load)
+    k = kernels(problem)
+    model, P, T = _model(problem)
+    check_shift(problem, model[0])
+    N = problem.n_stages
+    Jext = np.full((N + 1, grids.n + 1), np.inf)
+    BL = np.full(N + 1, np.nan)
+    BH = np.full(N + 1, np.nan)
+    Jext[N], BL[N], BH[N] = terminal_cost(problem, grids)
+    JR = np.ascontiguousarray(control_range(problem))
+    grid = grids.kernel_grid()
+    store = (Jext, BL, BH)
+    transitions, bad = backward_in_blocks(N, lambda lo, hi: k.backward(model, P, T, grid, store, BISECT_ITERS, JR, lo, hi))
+    return Jext, BL, BH, int(transitions), int(bad)
+
+
+def solve(problem: OneStateProblem, grids: StageGrids) -> Solution:
+    """Backward recursion on ``grids`` and forward reconstruction from ``problem.x0``."""
+    check_problem(problem, grids.n)
+    k = kernels(problem)
+    model, P, T = data = _model(problem)
+    t0 = time.perf_counter()
+    Jext, BL, BH, transitions, bad = backward_pass(problem, grids)
+    if bad >= 0:
+        raise _diagnose(problem, k, data, bad)
+    g0, d, n = grid = grids.kernel_grid()
+    X, jidx, L, fail = k.forward(problem.x0, model, P, T, grid, (Jext, BL, BH))
+    if fail >= 0:
+        raise _diagnose(problem, k, data, fail, from_start=True)
+    runtime = time.perf_counter() - t0
+    cost = float(L.sum())
+    if problem.terminal_weight is not None:
+        cost += problem.terminal_weight * (X[-1] - problem.x_final) ** 2
+    pos = (problem.x0 - g0[0]) / d
+    m = int(np.clip(np.floor(pos), 0, n - 1))
+    j0 = float(Jext[0, m] + (pos - m) * (Jext[0, m + 1] - Jext[0, m])) if (pos - m) > 0 else float(Jext[0, m])
+    return Solution(
+        x=X, control_index=jidx, control=model[1][jidx], stage_cost=L, cost=cost,
+        transitions=int(transitions), runtime_s=runtime, grids=grids,
+        cost_to_go_x0=j0, bounds_lo=BL, bounds_hi=BH,
+    )
+
+
+def _diagnose(problem: OneStateProblem, k, data, stage: int, from_start: bool = False):
+    lo, hi = problem.x_bounds
+    reach = k.reach_forward(problem.x0, *data, lo, hi)
+    final = f"the final state {problem.x_final} ± {problem.x_final_tol}"
+    return diagnose(problem, reach, stage, from_start, f"x0 = {problem.x0}", final)
