@@ -29,7 +29,7 @@ import numpy as np
 
 from .blocks import backward_in_blocks
 from .codegen import load_kernels
-from .core import (BISECT_ITERS_LAYERED, Solution, StageGrids, check_shift, control_range, diagnose, kernel_data,
+from .core import (BISECT_ITERS, Solution, StageGrids, check_shift, control_range, diagnose, kernel_data,
                    terminal_cost)
 from .memory import check_problem
 from .model import ModelSpec
@@ -262,7 +262,7 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids):
             problem.uses_lower_bound)
     store = (Jext, BL, BH)
     transitions, bounds, bad = backward_in_blocks(N, lambda lo, hi: k.backward(
-        model, P, T, grid, _layers(problem), (YL, YH), store, BISECT_ITERS_LAYERED, JR, opts, lo, hi))
+        model, P, T, grid, _layers(problem), (YL, YH), store, BISECT_ITERS, JR, opts, lo, hi))
     return Jext, BL, BH, YL, YH, int(transitions), int(bad), int(bounds)
 
 
