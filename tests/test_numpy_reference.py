@@ -55,7 +55,7 @@ def test_numpy_stage_cost_equals_numba_cost(bus, engine_off_at_zero, surplus_W, 
                 else:
                     assert C[i, j] == pytest.approx(c, rel=1e-12, abs=1e-15), (xi, u, w)
                     n_finite += 1
-                    pb = uoc[i] * u - P[sd.P_R] * u * u
+                    pb = uoc[i] * u - P.r * u * u
                     n_zero += w[0] - pb <= 0.0
     # premise: the points exercise the zero-power branch and ordinary operation
     assert n_zero > 50 and n_finite > 500

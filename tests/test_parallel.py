@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from hevdp.config.loader import load_scenario_data
-from hevdp.dp.shift import StageGrids, solve
+from hevdp.dp import LayeredProblem, StageGrids, solve
 from hevdp.models.vehicle import GRAVITY_M_S2
 from hevdp.studies.common import case_setup
 from hevdp.vehicles import architecture_of
@@ -176,10 +176,8 @@ def _exact_setup(tmp_path, start_cost_L: float = 0.0):
 def test_start_cost_dp_equals_brute_force(tmp_path):
     """Engine start cost: the two-state engine (engine off/on layer, engine command) equals the
     minimum over all (current, command) sequences, starting with the engine off."""
-    from hevdp.dp import shift2
-
     bus, cc, prob, unit = _exact_setup(tmp_path, start_cost_L=0.002)
-    assert isinstance(prob, shift2.Shift2Problem)
+    assert isinstance(prob, LayeredProblem)
     U, V, S, W, P, T = prob.controls, prob.controls2, prob.shift, prob.exo, prob.params, prob.tables
     F = np.empty((dm.N_FEATURES, 1))
     col = np.empty(dm.N_FEATURES)
@@ -197,7 +195,7 @@ def test_start_cost_dp_equals_brute_force(tmp_path):
             count += 1
             best = min(best, total)
     assert count > 5 and np.isfinite(best)
-    sol = shift2.solve(prob, StageGrids.full(0.0, 1.0, 1 / 2048, prob.n_stages))
+    sol = solve(prob, StageGrids.full(0.0, 1.0, 1 / 2048, prob.n_stages))
     assert sol.cost == pytest.approx(best, rel=1e-12, abs=1e-12)
     assert sol.y[0] == 0.0 and sol.control2.max() == 1.0   # the engine starts in this acceleration
 

@@ -163,7 +163,7 @@ def test_thread_count_changing_between_blocks_changes_no_bit(monkeypatch):
     import numpy as np
     import toymodels as toy
     from hevdp.dp import blocks
-    from hevdp.dp.shift import StageGrids, solve
+    from hevdp.dp import StageGrids, solve
 
     rng = np.random.default_rng(7)
     N, n = 60, 700     # several parallel blocks of 256 states
@@ -219,7 +219,7 @@ def test_a_solve_leaves_the_callers_thread_count(monkeypatch):
     """The count adapt() chose for the blocks of a pass is undone at its end."""
     import numpy as np
     import toymodels as toy
-    from hevdp.dp.shift import StageGrids, solve
+    from hevdp.dp import StageGrids, solve
 
     seen = []
 

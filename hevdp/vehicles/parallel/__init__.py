@@ -12,7 +12,7 @@ import pandas as pd
 
 from ... import cycles as cyc
 from ...cycles import kinematics
-from ...dp.shift import IDPResult, ShiftProblem, solve, solve_idp
+from ...dp import IDPResult, LayeredProblem, LayerGrid, OneStateProblem
 from ...errors import InputError
 from ...models.power_electronics import PowerElectronics
 from ...models.tables import read_curve, read_grid, resolve_table
@@ -96,9 +96,9 @@ def explain(bus: ParallelBus, cc, k: int, soc_lo: float, soc_hi: float, soc_fina
 
 def problem(sc, bus: ParallelBus, cc, soc0=None, soc_final="scenario"):
     """The DP problem for the scenario's objective (fuel, or cost: beta of eq. 6.4) and grids:
-    one state (SOC, control battery current; a ``ShiftProblem``) or, with an engine start
+    one state (SOC, control battery current; an ``OneStateProblem``) or, with an engine start
     cost, the engine state as a second, discrete state and its command as a second control
-    (a ``Shift2Problem``; the engine starts off)."""
+    (a ``LayeredProblem``; the engine starts off)."""
     from ...studies.fuel_optimal import controls_for
     from ...studies.soc_problem import admissible_control_range, soc_shifts
 
@@ -114,18 +114,17 @@ def problem(sc, bus: ParallelBus, cc, soc0=None, soc_final="scenario"):
     JR = admissible_control_range(U, np.column_stack([W[:, dm.Q_LO] + aux, W[:, dm.Q_HI] + aux]),
                                   bus.battery.resistance_ohm, float(ocv.min()), float(ocv.max()), 0.0, sur)
     if layered:
-        from ...dp.shift2 import LayerGrid, Shift2Problem
-        return Shift2Problem(
-            functions=dm.START_FUNCTIONS, controls=U, controls2=np.array([0.0, 1.0]),
+        return LayeredProblem(
+            model=dm.START, controls=U, controls2=np.array([0.0, 1.0]),
             shift=soc_shifts(bus, U, W.shape[0], cc.cycle.dt_s), exo=W, params=P, tables=T,
-            n_features=dm.N_FEATURES, layers=LayerGrid(0.0, 1.0, 2), x0=st.soc0 if soc0 is None else soc0, y0=0.0,
+            layers=LayerGrid(0.0, 1.0, 2), x0=st.soc0 if soc0 is None else soc0, y0=0.0,
             x_bounds=(st.soc_min, st.soc_max), y_bounds=(0.0, 1.0), x_final=xf, x_final_tol=so.soc_final_tolerance,
             discrete=True, resets=True, control_range=JR,
             terminal_weight=so.terminal_penalty if (so.terminal == "penalty" and xf is not None) else None,
             explain=lambda k, lo, hi: explain(bus, cc, k, lo, hi, xf))
-    return ShiftProblem(
-        functions=dm.FUNCTIONS, controls=U, shift=soc_shifts(bus, U, W.shape[0], cc.cycle.dt_s), exo=W,
-        params=P, tables=T, n_features=dm.N_FEATURES, x0=st.soc0 if soc0 is None else soc0,
+    return OneStateProblem(
+        model=dm.MODEL, controls=U, shift=soc_shifts(bus, U, W.shape[0], cc.cycle.dt_s), exo=W,
+        params=P, tables=T, x0=st.soc0 if soc0 is None else soc0,
         x_bounds=(st.soc_min, st.soc_max), x_final=xf, x_final_tol=so.soc_final_tolerance,
         terminal_weight=so.terminal_penalty if (so.terminal == "penalty" and xf is not None) else None,
         control_range=JR, explain=lambda k, lo, hi: explain(bus, cc, k, lo, hi, xf))
@@ -291,11 +290,7 @@ def solve_case(sc, bus: ParallelBus, cc, soc0=None, soc_final="scenario", on_ite
     from ...studies.fuel_optimal import run_solver
 
     prob = problem(sc, bus, cc, soc0, soc_final)
-    if isinstance(prob, ShiftProblem):
-        res = run_solver(sc, prob, solve, solve_idp, on_iteration, method)
-    else:
-        from ...dp import shift2
-        res = run_solver(sc, prob, shift2.solve, shift2.solve_idp, on_iteration, method)
+    res = run_solver(sc, prob, on_iteration, method)
     fin = res.final
     sig = evaluate(bus, cc, fin.x, fin.control, getattr(fin, "control2", None))
     return ParallelCaseResult(cc, res, sig, fin.grids.n, prob.controls.size, bus)

@@ -1,4 +1,4 @@
-"""The parallel-hybrid bus as numba code for the one-state shift engine (``hevdp.dp.shift``):
+"""The parallel-hybrid bus as numba code for the DP engine (``hevdp.dp``, one-state engine):
 state SOC, control battery current I; the gear and the engine's clutch (on/off) are chosen
 per stage inside the cost (static minimisation, ``powertrain.best_gear``).
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ...dp.codegen import ModelFunctions
+from ...dp.model import ModelSpec
 
 (P_R, P_OCV_N, P_OCV_INV_DSOC, P_IMAX_DIS, P_IMAX_CH, P_UMIN, P_UOCMAX, P_DT, P_BETA, P_AUX,
  P_SURPLUS, P_TABLE_N, P_START) = range(13)
@@ -30,18 +30,6 @@ N_FEATURES = 3
 Q_LO, Q_INV_DQ, Q_HI, T_OFF, T_ON = range(5)   # columns of the exogenous input W[k]
 OCV_TABLE_POINTS = 2001
 TABLE_POINTS = 257
-
-FUNCTIONS = ModelFunctions(
-    module="hevdp.vehicles.parallel.dp_model",
-    names=(("__MODEL_FEATURES__", "features"), ("__MODEL_COST__", "cost")),
-)
-START_FUNCTIONS = ModelFunctions(   # two-state engine: layer y = engine off/on, v = engine command
-    module="hevdp.vehicles.parallel.dp_model",
-    names=(("__MODEL_FEATURES__", "features"), ("__MODEL_COST__", "start_cost"),
-           ("__MODEL_NEXT__", "start_next"), ("__MODEL_CLASS__", "start_class"),
-           ("__MODEL_URANGE__", "start_current_range"), ("__MODEL_COST_LB__", "no_cost_lower_bound")),
-)
-
 
 @njit(cache=True, inline="always")
 def _ocv(x, p, t):
@@ -134,9 +122,10 @@ def start_current_range(k, F, i, y, v, w, p, t):
     return F[1, i], F[2, i]
 
 
-@njit(cache=True, inline="always")
-def no_cost_lower_bound(k, F, i, y, ua, ub, v, w, p, t):
-    return -np.inf
+MODEL = ModelSpec(features=features, cost=cost, n_features=N_FEATURES)
+# layered engine: layer y = engine off/on, second control v = engine command
+START = ModelSpec(features=features, cost=start_cost, n_features=N_FEATURES, next=start_next,
+                  control_range=start_current_range, reset_class=start_class)
 
 
 def build_parameters(bus, demand, dt_s: float, beta: float, surplus_W: float, start_cost_L: float | None = None):
