@@ -240,7 +240,9 @@ def _interrupt(proc: subprocess.Popen, ready, group: bool = True) -> tuple[str, 
 
 @pytest.mark.parametrize("target", ["group", "parent"])
 def test_sweep_interrupted_exit_130_summary_consistent(tmp_path, target):
-    cfg = _sweep_yaml(tmp_path, [40, 41, 42, 43, 44, 45], {"soc_step": 0.004, "current_step_A": 2})
+    # cases of about a second each on 2 cores (the engine got faster: coarser ones could all
+    # finish before the signal arrived)
+    cfg = _sweep_yaml(tmp_path, [40, 41, 42, 43, 44, 45], {"soc_step": 0.002, "current_step_A": 1})
     out = tmp_path / "out"
     proc = _start(["run", str(cfg), "--out", str(out), "--quiet", "-j", "2"], tmp_path)
     workers: list[int] = []
@@ -267,10 +269,11 @@ def test_single_long_case_stops_within_2_s(tmp_path):
     blocks of stages, not at the end of the pass."""
     out = tmp_path / "out"
     proc = _start(["run", "configs/reference.yaml", "--out", str(out), "--quiet", "--cycle", "braunschweig",
-                   "--set", "solver.method=dp", "--set", "solver.soc_step=0.00025", "--set", "solver.current_step_A=0.25"],
+                   "--set", "solver.method=dp", "--set", "solver.soc_step=0.0001", "--set", "solver.current_step_A=0.125"],
                   tmp_path)
     # the case has started (its sweep manifest is written) and the kernels are loaded: solving
-    # (a pass of this grid takes 10-20 s idle, several times longer than the 6 s of CPU)
+    # (a pass of this grid, 10 001 SOC x 4 801 currents, takes about 20 s idle at 1.2e9
+    # transitions/s: several times longer than the 6 s of CPU)
     err, elapsed = _interrupt(proc, lambda: (out / "sweep.json").is_file() and _cpu_s(proc.pid) > 6)
     assert proc.returncode == 130, err
     assert "interrupted; 0 of 1 cases kept" in err and "Traceback" not in err
