@@ -240,9 +240,9 @@ def _interrupt(proc: subprocess.Popen, ready, group: bool = True) -> tuple[str, 
 
 @pytest.mark.parametrize("target", ["group", "parent"])
 def test_sweep_interrupted_exit_130_summary_consistent(tmp_path, target):
-    # cases of about a second each on 2 cores (the engine got faster: coarser ones could all
-    # finish before the signal arrived)
-    cfg = _sweep_yaml(tmp_path, [40, 41, 42, 43, 44, 45], {"soc_step": 0.002, "current_step_A": 1})
+    # cases of a second or two each (the engine got faster: coarser ones all finished before
+    # the signal arrived)
+    cfg = _sweep_yaml(tmp_path, [40, 41, 42, 43, 44, 45], {"soc_step": 0.0005, "current_step_A": 0.5})
     out = tmp_path / "out"
     proc = _start(["run", str(cfg), "--out", str(out), "--quiet", "-j", "2"], tmp_path)
     workers: list[int] = []
@@ -282,7 +282,8 @@ def test_single_long_case_stops_within_2_s(tmp_path):
 
 
 def test_sigkill_of_parent_leaves_no_workers(tmp_path):
-    cfg = _sweep_yaml(tmp_path, [40, 41], {"soc_step": 0.0005, "current_step_A": 0.5})
+    # cases of several seconds each: the workers must pass 3 s of CPU while solving
+    cfg = _sweep_yaml(tmp_path, [40, 41], {"soc_step": 0.0002, "current_step_A": 0.25})
     proc = _start(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet", "-j", "2"], tmp_path)
     try:
         def busy_workers():
