@@ -219,9 +219,16 @@ def _sweep_yaml(tmp_path: Path, capacities, solver: dict) -> Path:
     return p
 
 
+def _default_sigint() -> None:
+    # as from a terminal: a test run started in the background (a non-interactive shell's `&`)
+    # has SIGINT ignored, which its children would inherit, so no Ctrl-C could reach them
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args, tmp_path: Path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "hevdp.cli", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=_default_sigint)
 
 
 def _interrupt(proc: subprocess.Popen, ready, group: bool = True) -> tuple[str, float]:
