@@ -57,9 +57,9 @@ def cgroup_cpu_quota(root: str = "/sys/fs/cgroup") -> float | None:
             return int(quota) / int(period)
     except OSError:
         pass
-    q = _read_int(f"{root}/cpu/cpu.cfs_quota_us") if Path(f"{root}/cpu/cpu.cfs_quota_us").exists() else None
-    p = _read_int(f"{root}/cpu/cpu.cfs_period_us") if Path(f"{root}/cpu/cpu.cfs_period_us").exists() else None
-    if q and p:   # -1 (unlimited) is not isdigit: None
+    q = _read_int(f"{root}/cpu/cpu.cfs_quota_us")   # None when absent, or -1 (unlimited)
+    p = _read_int(f"{root}/cpu/cpu.cfs_period_us")
+    if q and p:
         return q / p
     return None
 

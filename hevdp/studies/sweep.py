@@ -211,8 +211,10 @@ def check_finite(case: Case, row: "dict | list[dict]", traj: "pd.DataFrame | Non
     if traj is not None:
         num = traj.select_dtypes("number")
         undefined = set(traj.attrs.get(NAN_MEANS_UNDEFINED, ()))   # NaN allowed there, inf never
-        bad += [f"{c} (trajectory)" for c in num.columns
-                if not (np.isfinite if c not in undefined else lambda a: ~np.isinf(a))(num[c].to_numpy(dtype=float)).all()]
+        for c in num.columns:
+            a = num[c].to_numpy(dtype=float)
+            if np.isinf(a).any() or (c not in undefined and np.isnan(a).any()):
+                bad.append(f"{c} (trajectory)")
     for r in (row if isinstance(row, list) else [row]):
         if r.get("feasible", True) is not False:
             bad += [k for k in PHYSICAL_ROW if isinstance(r.get(k), float) and not math.isfinite(r[k]) and k not in bad]
