@@ -532,3 +532,65 @@ def test_next_of_class_is_checked(bus, braunschweig):
         layered.backward_pass(promise(p, next_of_class=same_layer_of_class), StageGrids.full(0.0, 1.0, 0.05, 60))
     with pytest.raises(ValueError, match="reset_class and next_of_class go together"):
         promise(p, next_of_class=None)
+
+
+def _gear_problem(bus, braunschweig, start, stop, di_A, soc_final=0.85):
+    """A two-gear problem (second ratio 1.6 x the first) on a cut of Braunschweig."""
+    from hevdp.models.series import traction_demand
+    from hevdp.models.vehicle import stage_kinematics
+    from hevdp.studies.multistate import build_gear_problem
+
+    c = braunschweig[0]
+    kin = stage_kinematics(c.speed_mps, c.grade_percent, c.dt_s)
+    demands = [slice_demand(traction_demand(bus, kin, gear_ratio=g), start, stop)
+               for g in (bus.drive.gear_ratio, 1.6 * bus.drive.gear_ratio)]
+    return build_gear_problem(bus, demands, control_grid(-120.0, 480.0, di_A), 0.85, soc_final, 2e-5, 1.0)
+
+
+def test_branch_and_bound_gives_the_same_cost_to_go_on_gears(bus, braunschweig):
+    """The gear model's stage-cost bound (``gear_cost_lb``) turns on the branch and bound of
+    ``_stage_yfix`` for the two-speed gearbox: the same cost-to-go and optimum bit for bit as
+    without it, with fewer transitions evaluated."""
+    p = _gear_problem(bus, braunschweig, 300, 400, 0.5, soc_final=None)
+    assert p.cost_lower_bound and p.model.prunes
+    grids = StageGrids.full(0.0, 1.0, 0.004, 100)
+    fast = layered.backward_pass(p, grids)
+    slow = layered.backward_pass(replace(p, cost_lower_bound=False), grids)
+    assert_same_backward(fast, slow, 101)
+    assert fast[7] > 0 and slow[7] == 0
+    assert fast[5] < 0.5 * slow[5]
+    a, b = layered.solve(p, grids), layered.solve(replace(p, cost_lower_bound=False), grids)
+    assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
+    assert np.array_equal(a.control2, b.control2) and set(np.unique(a.control2)) == {0.0, 1.0}
+
+
+def test_gear_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschweig):
+    """``gear_cost_lb`` over [ua, ub] is at most ``gear_cost`` at every current inside, in both
+    gears (random stages, SOC and intervals of 1-40 currents), and tight where every current of
+    a short interval is feasible (the fuel table is monotone, so its floor is the table)."""
+    from hevdp.models import series_dp as sd
+
+    p = _gear_problem(bus, braunschweig, 0, 1740, 0.5)
+    P, T, U = p.params, p.tables, p.controls
+    assert np.all(np.diff(T.fuel_floor) >= 0) and np.all(T.fuel_floor <= T.fuel)
+    rng = np.random.default_rng(11)
+    F = np.empty((sd.N_FEATURES, 1))
+    col = np.empty(sd.N_FEATURES)
+    checked = tight = 0
+    for _ in range(600):
+        k = int(rng.integers(p.n_stages))
+        sd.soc_features(float(rng.uniform(0.0, 1.0)), P, T, col)
+        F[:, 0] = col
+        v = float(rng.choice(p.controls2))
+        j = int(rng.integers(U.size - 1))
+        jb = min(U.size - 1, j + int(rng.integers(1, 40)))
+        lb = sd.gear_cost_lb.py_func(k, F, 0, 0.0, U[j], U[jb], v, p.exo[k], P, T)
+        c = np.array([sd.gear_cost.py_func(k, F, 0, 0.0, u, v, p.exo[k], P, T) for u in U[j:jb + 1]])
+        fin = np.isfinite(c)
+        if fin.any():
+            assert lb <= c[fin].min()
+            checked += 1
+            if fin.all() and jb - j <= 8:
+                assert c.min() - lb <= 1e-12 + 1e-9 * c.min()
+                tight += 1
+    assert checked > 150 and tight > 20

@@ -287,6 +287,28 @@ def gear_cost(k, F, i, y, u, v, w, p, t):
     return c if ok else np.inf
 
 
+@njit(cache=True, inline="always")
+def soc_cost_lb(k, F, i, pd, ua, ub, p, t):
+    """A lower bound of the stage cost over every current in [ua, ub] at the constant
+    resistance (feasibility ignored) with the demand pd = P_aux + P_dc,lo: the battery power
+    P_b = U_oc I - R I^2 is concave, largest at the current of [ua, ub] nearest its peak
+    U_oc / 2R, where the EGU power is smallest; the fuel-rate floor does not decrease with the
+    EGU power; the current weight is smallest at the current nearest 0. Branch-free."""
+    ocv = F[0, i]
+    up = min(max(0.5 * ocv / p.r, ua), ub)
+    pb = ocv * up - p.r * up * up
+    pg = max(pd - pb, 0.0)
+    uz = min(max(0.0, ua), ub)
+    return (_fuel_rate_floor(pg, p, t) + p.beta * uz * uz * 1e-5) * p.dt
+
+
+@njit(cache=True, inline="always")
+def gear_cost_lb(k, F, i, y, ua, ub, v, w, p, t):
+    """A lower bound of ``gear_cost`` over every current in [ua, ub] (``soc_cost_lb`` in the
+    gear v), for the layered engine's branch and bound."""
+    g = np.uint64(2) if v > 0.5 else np.uint64(0)
+    return soc_cost_lb(k, F, i, w[g], ua, ub, p, t)
+
 
 # --- the models ------------------------------------------------------------------------------
 
@@ -303,4 +325,4 @@ STARTSTOP = ModelSpec(features=soc_features, cost=startstop_cost, n_features=N_F
 # no secondary state (one layer, the default next y): the gear is chosen per stage, without
 # shift costs
 GEAR = ModelSpec(features=soc_features, cost=gear_cost, n_features=N_FEATURES, control_range=soc_current_range,
-                 y_next_independent_of_x=True)
+                 cost_lower_bound=gear_cost_lb, y_next_independent_of_x=True)

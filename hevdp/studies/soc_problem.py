@@ -36,7 +36,7 @@ def series_params(bus: SeriesBus, dt_s: float, beta: float = 0.0, engine_off_at_
         fuel_zero=0.0 if engine_off_at_zero else float(e.idle_fuel_rate_L_per_s), surplus=float(surplus_W))
     dummy = np.zeros(1)
     T = sd.SeriesTables(ocv=np.ascontiguousarray(ocv, dtype=float), fuel=np.ascontiguousarray(fuel, dtype=float),
-                        fuel_floor=dummy, resistance=dummy)
+                        fuel_floor=sd.fuel_rate_floor_table(fuel), resistance=dummy)
     return P, T
 
 
