@@ -108,7 +108,7 @@ def fuel_rate_floor_table(fuel_table) -> np.ndarray:
     at table powers m, m + 1, ... Its linear interpolant lies below the fuel rate's at every
     power (each is a convex combination of node values, entry by entry smaller) and does not
     decrease with power, so at the smallest EGU power of an interval it bounds the fuel rate
-    over the whole interval (``thermal_cost_lb``). For a monotone fuel table (the EGU's optimal
+    over the whole interval (``cost_floor``). For a monotone fuel table (the EGU's optimal
     operating line) it is the table itself. Numerics, not physics."""
     f = np.asarray(fuel_table, dtype=float)
     return np.minimum.accumulate(f[::-1])[::-1].copy()
@@ -120,6 +120,22 @@ def _fuel_rate_floor(pg, p, t):
     t.fuel_floor; the idle rate p.fuel_zero counts when pg is 0)."""
     fr = _power_table(pg, t.fuel_floor, p)
     return fr if pg > 0.0 else min(fr, p.fuel_zero)
+
+
+@njit(cache=True, inline="always")
+def cost_floor(ocv, r, pd, ua, ub, p, t):
+    """A lower bound of the stage cost (fuel + current weight, feasibility ignored) over every
+    battery current in [ua, ub] at OCV ``ocv``, resistance ``r`` and DC demand ``pd`` (W) the
+    EGU and battery serve: the battery power P_b = U_oc I - R I^2 is concave, largest at the
+    current of [ua, ub] nearest its peak U_oc / 2R, where the EGU power pd - P_b is smallest;
+    the fuel-rate floor does not decrease with the EGU power; the current weight is smallest at
+    the current nearest 0. For the layered engine's branch and bound (``thermal_cost_lb``,
+    ``gear_cost_lb``). Branch-free (inlined)."""
+    up = min(max(0.5 * ocv / r, ua), ub)
+    pb = ocv * up - r * up * up
+    pg = max(pd - pb, 0.0)
+    uz = min(max(0.0, ua), ub)
+    return (_fuel_rate_floor(pg, p, t) + p.beta * uz * uz * 1e-5) * p.dt
 
 
 @njit(cache=True, inline="always")
@@ -177,18 +193,10 @@ def thermal_cost(k, F, i, y, u, v, w, p, t):
 
 @njit(cache=True, inline="always")
 def thermal_cost_lb(k, F, i, y, ua, ub, v, w, p, t):
-    """A lower bound of ``thermal_cost`` over every current in [ua, ub] (feasibility ignored),
-    for the layered engine's branch and bound: the battery power P_b = U_oc I - R I^2 is
-    concave, largest at the current of [ua, ub] nearest its peak U_oc / 2R, where the EGU
-    power is smallest; the fuel-rate floor does not decrease with the EGU power; the current
-    weight is smallest at the current nearest 0. Branch-free (inlined)."""
-    r = resistance_at(y, p, t)
-    ocv = F[0, i]
-    up = min(max(0.5 * ocv / r, ua), ub)
-    pb = ocv * up - r * up * up
-    pg = max(w[0] + v * p.inv_cop - pb, 0.0)
-    uz = min(max(0.0, ua), ub)
-    return (_fuel_rate_floor(pg, p, t) + p.beta * uz * uz * 1e-5) * p.dt
+    """A lower bound of ``thermal_cost`` over every current in [ua, ub] (``cost_floor`` at
+    R(theta), the cooling's electrical power added to the demand), for the layered engine's
+    branch and bound."""
+    return cost_floor(F[0, i], resistance_at(y, p, t), w[0] + v * p.inv_cop, ua, ub, p, t)
 
 
 @njit(cache=True, inline="always")
@@ -288,26 +296,11 @@ def gear_cost(k, F, i, y, u, v, w, p, t):
 
 
 @njit(cache=True, inline="always")
-def soc_cost_lb(k, F, i, pd, ua, ub, p, t):
-    """A lower bound of the stage cost over every current in [ua, ub] at the constant
-    resistance (feasibility ignored) with the demand pd = P_aux + P_dc,lo: the battery power
-    P_b = U_oc I - R I^2 is concave, largest at the current of [ua, ub] nearest its peak
-    U_oc / 2R, where the EGU power is smallest; the fuel-rate floor does not decrease with the
-    EGU power; the current weight is smallest at the current nearest 0. Branch-free."""
-    ocv = F[0, i]
-    up = min(max(0.5 * ocv / p.r, ua), ub)
-    pb = ocv * up - p.r * up * up
-    pg = max(pd - pb, 0.0)
-    uz = min(max(0.0, ua), ub)
-    return (_fuel_rate_floor(pg, p, t) + p.beta * uz * uz * 1e-5) * p.dt
-
-
-@njit(cache=True, inline="always")
 def gear_cost_lb(k, F, i, y, ua, ub, v, w, p, t):
-    """A lower bound of ``gear_cost`` over every current in [ua, ub] (``soc_cost_lb`` in the
-    gear v), for the layered engine's branch and bound."""
+    """A lower bound of ``gear_cost`` over every current in [ua, ub] (``cost_floor`` in the
+    demand of gear v), for the layered engine's branch and bound."""
     g = np.uint64(2) if v > 0.5 else np.uint64(0)
-    return soc_cost_lb(k, F, i, w[g], ua, ub, p, t)
+    return cost_floor(F[0, i], p.r, w[g], ua, ub, p, t)
 
 
 # --- the models ------------------------------------------------------------------------------
