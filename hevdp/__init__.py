@@ -17,6 +17,10 @@ try:
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.1.0"
 
+from . import vector_width  # noqa: E402
+
+vector_width.configure()   # before anything is compiled
+
 from .api import HevdpWarning, Results, Solution, load_results, load_scenario, run, solve  # noqa: E402
 from .config.loader import LoadedScenario  # noqa: E402
 from .config.schema import Scenario  # noqa: E402

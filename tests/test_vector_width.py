@@ -1,0 +1,36 @@
+"""The vector width of the kernels (hevdp.vector_width): 512 bits on AVX-512 hosts."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from hevdp.vector_width import WIDE, features
+
+AVX512 = "+64bit,+avx,+avx2,+avx512f,+avx512dq,+fma"
+AVX2 = "+64bit,+avx,+avx2,-avx512f,+fma"
+
+
+def test_wide_vectors_only_where_the_host_has_them():
+    assert features(AVX512, None) == f"{AVX512},{WIDE}"
+    assert features(AVX512, "512") == f"{AVX512},{WIDE}"
+    assert features(AVX2, None) is None and features(AVX2, "512") is None   # nothing to widen
+    assert features(AVX512, "256") is None                                  # LLVM's default, by request
+
+
+def test_a_bad_setting_warns_and_keeps_the_default():
+    with pytest.warns(RuntimeWarning, match="HEVDP_VECTOR_WIDTH='wide' ignored"):
+        assert features(AVX512, "wide") == f"{AVX512},{WIDE}"
+
+
+def _features_after_import(env: dict) -> str:
+    code = "import hevdp, numba; print(numba.config.CPU_FEATURES)"
+    e = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_CPU") and k != "HEVDP_VECTOR_WIDTH"}
+    out = subprocess.run([sys.executable, "-c", code], env={**e, **env}, capture_output=True, text=True, check=True)
+    return out.stdout.strip()
+
+
+def test_the_users_own_numba_cpu_features_are_kept():
+    assert _features_after_import({"NUMBA_CPU_FEATURES": "+avx2"}) == "+avx2"
+    assert _features_after_import({"HEVDP_VECTOR_WIDTH": "256"}) == "None"
