@@ -27,7 +27,9 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+import pickle
 import stat
+import subprocess
 import sys
 import traceback
 from dataclasses import dataclass
@@ -40,6 +42,7 @@ from ..errors import InputError
 
 _TEMPLATE_DIR = Path(__file__).resolve().parent
 ENTRY_POINTS = ("backward", "forward", "reach_forward")   # called from Python: first call locked
+COMPILED_APART = ("backward",)   # entry points a child process compiles (fresh parallel code is slow)
 _LOADED: dict[str, ModuleType] = {}
 
 
@@ -180,7 +183,8 @@ def load_kernels(template: str, model: ModelFunctions) -> ModuleType:
     lock = folder / f"{mod_name}.lock"
     for name in ENTRY_POINTS:
         if hasattr(module, name):
-            setattr(module, name, _FirstCallLocked(getattr(module, name), lock, folder, mod_name))
+            setattr(module, name, _FirstCallLocked(getattr(module, name), lock, folder, mod_name,
+                                                   apart=name if name in COMPILED_APART else None))
     _LOADED[mod_name] = module
     return module
 
@@ -194,17 +198,29 @@ class _FirstCallLocked:
     A numba cache entry that fails to load (an exception raised in numba's caching code: a
     truncated ``.nbc``, an empty ``.nbi``) discards the module's cache entries and the call is
     repeated, which recompiles; one warning line names the cache. Afterwards the module's cache
-    files lose any group/other write bit a permissive umask gave them (the trust check)."""
+    files lose any group/other write bit a permissive umask gave them (the trust check).
 
-    def __init__(self, fn, lock_path: Path, folder: Path | None = None, mod_name: str | None = None):
+    ``apart`` (the entry point's name): when numba's cache has no entry for the call's
+    argument types, a child process compiles it (``compile_apart``) and this process loads it
+    from the cache. A process runs the parallel kernels it compiled itself 3.3-3.6x slower than
+    the same kernels loaded from the cache (numba issue 10617, measured in
+    ``docs/dev/vectors-2026-12-16.md``): without this, the first run on a fresh machine, a
+    sweep worker that compiled, a benchmark worker with a cold cache all ran the slow code for
+    as long as they lived."""
+
+    def __init__(self, fn, lock_path: Path, folder: Path | None = None, mod_name: str | None = None,
+                 apart: str | None = None):
         self._fn = fn
         self._lock_path = lock_path
         self._folder = folder
         self._mod_name = mod_name
+        self._apart = apart
         self._warm = False
         self.__doc__ = fn.__doc__
 
     def _first_call(self, args):
+        if self._apart is not None and self._folder is not None:
+            compile_apart(self._fn, args, self._folder, self._mod_name, self._apart)
         try:
             return self._fn(*args)
         except Exception as exc:
@@ -227,6 +243,64 @@ class _FirstCallLocked:
                 _make_private(self._folder, self._mod_name)
         self._warm = True
         return out
+
+
+def _signature(fn, args) -> tuple:
+    """The numba argument types of a call of dispatcher ``fn`` (as the dispatcher types them)."""
+    return tuple(fn.typeof_pyval(a) for a in args)
+
+
+def in_numba_cache(fn, sig: tuple) -> bool | None:
+    """Whether numba's disk cache of dispatcher ``fn`` has an entry for the argument types
+    ``sig`` (for this process's code generator: CPU and features); None when it cannot tell
+    (no disk cache, or numba internals other than those of 0.59-0.68)."""
+    try:
+        cache = fn._cache
+        key = cache._index_key(sig, fn.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except (AttributeError, OSError, EOFError, pickle.UnpicklingError, TypeError, ValueError):
+        return None
+
+
+def compile_apart(fn, args, folder: Path, mod_name: str, name: str) -> bool:
+    """Compile kernel ``name`` of module ``mod_name`` (in ``folder``) for the types of ``args``
+    in a child process, so that this process loads it from numba's cache (``_FirstCallLocked``).
+    Nothing to do when this process has it or the cache holds it already. Returns whether the
+    cache holds it afterwards; when the child fails (e.g. a model module this process imported
+    from a path the child cannot see), this process compiles it itself as before (slower code,
+    the same results)."""
+    sig = _signature(fn, args)
+    if sig in fn.overloads or in_numba_cache(fn, sig) is not False:
+        return True
+    payload = pickle.dumps({"folder": str(folder), "module": mod_name, "name": name, "sig": sig,
+                            "path": list(sys.path)})
+    try:
+        subprocess.run([sys.executable, "-m", "hevdp.dp.codegen"], input=payload, capture_output=True,
+                       check=True, timeout=3600)
+    except (subprocess.CalledProcessError, subprocess.TimeoutExpired, OSError):
+        return False
+    return in_numba_cache(fn, sig) is True
+
+
+def _compile_child() -> int:
+    """The child of ``compile_apart``: reads its request (a pickle on standard input, from the
+    parent process), imports the kernel module from the private kernel cache (the same trust
+    checks as ``load_kernels``) and compiles the kernel for the requested types (numba saves
+    it to its cache)."""
+    req = pickle.loads(sys.stdin.buffer.read())
+    sys.path[:] = req["path"]
+    folder = checked_cache_dir()
+    if Path(req["folder"]).resolve() != folder.resolve():
+        return 2
+    mod_name = req["module"]
+    for f in _module_files(folder, mod_name):
+        _check_private(f, folder)
+    spec = importlib.util.spec_from_file_location(mod_name, folder / f"{mod_name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module
+    spec.loader.exec_module(module)
+    getattr(module, req["name"]).compile(req["sig"])
+    return 0
 
 
 def _from_numba_cache(exc: BaseException) -> bool:
@@ -259,3 +333,7 @@ def _make_private(folder: Path, mod_name: str) -> None:
                 os.chmod(f, mode & ~0o022)
         except FileNotFoundError:
             pass
+
+
+if __name__ == "__main__":
+    sys.exit(_compile_child())
