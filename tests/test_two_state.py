@@ -50,6 +50,20 @@ def assert_same_backward(fast, slow, min_finite: int = 1) -> None:
     assert np.isfinite(fast[0][0]).sum() >= min_finite
 
 
+def assert_bound_changes_nothing(p: LayeredProblem, grids, min_finite: int = 1):
+    """The branch and bound (``cost_lower_bound``) on and off: the same cost-to-go, boundary
+    lines and y limits bit for bit, the same optimum, bounds evaluated only with it. Returns
+    (backward pass with it, without it, solution with it, without it)."""
+    on, off = replace(p, cost_lower_bound=True), replace(p, cost_lower_bound=False)
+    assert on.uses_lower_bound
+    fast, slow = layered.backward_pass(on, grids), layered.backward_pass(off, grids)
+    assert_same_backward(fast, slow, min_finite)
+    assert fast[7] > 0 and slow[7] == 0
+    a, b = layered.solve(on, grids), layered.solve(off, grids)
+    assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
+    return fast, slow, a, b
+
+
 def brute_force(p: LayeredProblem):
     """Exact enumeration of all control sequences with the plain-Python twin of the model."""
     N = p.n_stages
@@ -330,14 +344,8 @@ def test_branch_and_bound_gives_the_same_cost_to_go_on_thermal(bus, braunschweig
     p = build_thermal_problem(bus, demand, control_grid(-120.0, 480.0, 0.5), np.array([0.0, 5e3, 10e3]), 2.0,
                               34700.0, 0.85, 0.85, 2e-5, (20.0, 30.0), 1.0, 25.0, (24.0, 26.0), 1.0)
     assert p.cost_lower_bound
-    grids = StageGrids.full(0.0, 1.0, 0.004, 100)
-    fast = layered.backward_pass(p, grids)
-    slow = layered.backward_pass(replace(p, cost_lower_bound=False), grids)
-    assert_same_backward(fast, slow, 101)
-    assert fast[7] > 0 and slow[7] == 0
+    fast, slow, _, _ = assert_bound_changes_nothing(p, StageGrids.full(0.0, 1.0, 0.004, 100), 101)
     assert fast[5] < 0.5 * slow[5]
-    a, b = layered.solve(p, grids), layered.solve(replace(p, cost_lower_bound=False), grids)
-    assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
 
 
 @pytest.mark.parametrize("threads", [1, 2])
@@ -355,14 +363,7 @@ def test_branch_and_bound_gives_the_same_cost_to_go_on_toy(threads):
                             x_final=None, y0=1.0, rate=1 / 900, g=0.01, h=0.3, umax0=2.2, umax1=0.5,
                             a=float(rng.uniform(0.0, 0.5)))
             p = promise(p, y_next_independent_of_x=True)
-            grids = StageGrids.full(0.0, 1.0, 1 / 600, N)
-            fast = layered.backward_pass(replace(p, cost_lower_bound=True), grids)
-            slow = layered.backward_pass(p, grids)
-            assert_same_backward(fast, slow)
-            assert fast[7] > 0
-            a = layered.solve(replace(p, cost_lower_bound=True), grids)
-            b = layered.solve(p, grids)
-            assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
+            assert_bound_changes_nothing(p, StageGrids.full(0.0, 1.0, 1 / 600, N))
     finally:
         numba.set_num_threads(old)
 
@@ -553,14 +554,8 @@ def test_branch_and_bound_gives_the_same_cost_to_go_on_gears(bus, braunschweig):
     without it, with fewer transitions evaluated."""
     p = _gear_problem(bus, braunschweig, 300, 400, 0.5, soc_final=None)
     assert p.cost_lower_bound and p.model.prunes
-    grids = StageGrids.full(0.0, 1.0, 0.004, 100)
-    fast = layered.backward_pass(p, grids)
-    slow = layered.backward_pass(replace(p, cost_lower_bound=False), grids)
-    assert_same_backward(fast, slow, 101)
-    assert fast[7] > 0 and slow[7] == 0
+    fast, slow, a, b = assert_bound_changes_nothing(p, StageGrids.full(0.0, 1.0, 0.004, 100), 101)
     assert fast[5] < 0.5 * slow[5]
-    a, b = layered.solve(p, grids), layered.solve(replace(p, cost_lower_bound=False), grids)
-    assert a.cost == b.cost and np.array_equal(a.control_index, b.control_index)
     assert np.array_equal(a.control2, b.control2) and set(np.unique(a.control2)) == {0.0, 1.0}
 
 
