@@ -115,8 +115,7 @@ def solve_numpy(problem, dx: float) -> NumpySolution:
     S = np.ascontiguousarray(problem.shift, dtype=float)
     U = np.ascontiguousarray(problem.controls, dtype=float)
     W = np.ascontiguousarray(problem.exo, dtype=float)
-    P = np.ascontiguousarray(problem.params, dtype=float)
-    T = np.ascontiguousarray(problem.tables, dtype=float)
+    P, T = problem.params, problem.tables   # NamedTuples (series_dp.SeriesParams, SeriesTables)
     N = W.shape[0]
     lo, hi = problem.x_bounds
     n = int(round((hi - lo) / dx)) + 1

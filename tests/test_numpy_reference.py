@@ -59,3 +59,20 @@ def test_numpy_stage_cost_equals_numba_cost(bus, engine_off_at_zero, surplus_W, 
                     n_zero += w[0] - pb <= 0.0
     # premise: the points exercise the zero-power branch and ordinary operation
     assert n_zero > 50 and n_finite > 500
+
+
+def test_numpy_reference_solves_what_the_engine_solves(bus):
+    """The whole NumPy DP (benchmarks' yardstick) on 300 s of Braunschweig, soft final state,
+    coarse grid: the engine's optimum and final state (its own recursion and reconstruction,
+    so agreement to rounding, not the bit)."""
+    from conftest import slice_demand
+    from hevdp.dp import StageGrids, solve
+    from hevdp.studies.common import case_cycle
+    from hevdp.studies.soc_problem import build_soc_problem, control_grid
+
+    demand = slice_demand(case_cycle(bus, "braunschweig", 1.0).demand, 0, 300)
+    p = build_soc_problem(bus, demand, control_grid(-120.0, 480.0, 2.0), 0.85, 0.85, 2e-5, 1.0, terminal_weight=100.0)
+    num = ref.solve_numpy(p, 0.005)
+    eng = solve(p, StageGrids.full(*p.x_bounds, 0.005, p.n_stages))
+    assert num.cost == pytest.approx(eng.cost, rel=1e-9)
+    assert num.x[-1] == pytest.approx(eng.x[-1], abs=1e-9)
