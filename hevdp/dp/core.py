@@ -206,6 +206,16 @@ def kernel_model(problem) -> tuple:
     return (*A, int(problem.model.n_features)), kernel_data(problem.params), kernel_data(problem.tables)
 
 
+def prepared(problem, grids: "StageGrids") -> tuple:
+    """(kernel module, ((*arrays, nf), P, T)) of a problem on ``grids``, after the memory check
+    (``memory.check_problem``, before any allocation and before the kernel load). A solve takes
+    them once and hands them to its backward pass."""
+    from .memory import check_problem
+
+    check_problem(problem, grids.n)
+    return kernels(problem), kernel_model(problem)
+
+
 def kernel_data(a):
     """A problem's params or tables as the kernels take them: an array as contiguous float64,
     a NamedTuple (named floats and arrays) as it is."""

@@ -28,9 +28,8 @@ from typing import Callable, ClassVar
 import numpy as np
 
 from .blocks import backward_in_blocks
-from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, kernel_model, kernels,
+from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, kernels, prepared,
                    terminal_cost, trajectory_cost)
-from .memory import check_problem
 from .model import ModelSpec
 
 
@@ -222,13 +221,13 @@ def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None
                 f"(stage {st})")
 
 
-def backward_pass(problem: LayeredProblem, grids: StageGrids):
+def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | None = None):
     """(Jext (N+1, ny, n+1), BL, BH (N+1, ny), YL, YH (N+1), transitions, first empty stage or -1,
     bounds evaluated).
-    YL/YH: admissible secondary range per stage, narrowed by the boundary lines in y."""
-    check_problem(problem, grids.n)  # before any allocation (and before the kernel load)
-    k = kernels(problem)
-    model, P, T = data = kernel_model(problem)
+    YL/YH: admissible secondary range per stage, narrowed by the boundary lines in y.
+    ``ready``: ``core.prepared(problem, grids)`` when the caller has it already."""
+    k, data = ready or prepared(problem, grids)
+    model, P, T = data
     S, U = model[0], model[1]
     N = problem.n_stages
     L = problem.layers
@@ -260,11 +259,10 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids):
 
 
 def solve(problem: LayeredProblem, grids: StageGrids) -> Solution:
-    check_problem(problem, grids.n)
-    k = kernels(problem)
-    model, P, T = data = kernel_model(problem)
+    k, data = ready = prepared(problem, grids)
+    model, P, T = data
     t0 = time.perf_counter()
-    Jext, BL, BH, YL, YH, transitions, bad, bounds = backward_pass(problem, grids)
+    Jext, BL, BH, YL, YH, transitions, bad, bounds = backward_pass(problem, grids, ready)
     fail = -1
     if bad < 0:
         X, Y, ju, jv, Lc, fail = k.forward(problem.x0, problem.y0, model, P, T, grids.kernel_grid(),

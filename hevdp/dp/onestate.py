@@ -23,9 +23,8 @@ from typing import ClassVar
 import numpy as np
 
 from .blocks import backward_in_blocks
-from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, kernel_model, kernels,
+from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, kernels, prepared,
                    terminal_cost, trajectory_cost)
-from .memory import check_problem
 from .model import ModelSpec
 
 
@@ -56,11 +55,10 @@ class OneStateProblem(BaseProblem):
     KERNEL_ARRAYS: ClassVar[tuple[str, ...]] = ("shift", "controls", "exo")
 
 
-def backward_pass(problem: OneStateProblem, grids: StageGrids):
-    """The backward recursion alone: (Jext (N+1, n+1), BL, BH, transitions, first bad stage or -1)."""
-    check_problem(problem, grids.n)  # before any allocation (and before the kernel load)
-    k = kernels(problem)
-    model, P, T = kernel_model(problem)
+def backward_pass(problem: OneStateProblem, grids: StageGrids, ready: tuple | None = None):
+    """The backward recursion alone: (Jext (N+1, n+1), BL, BH, transitions, first bad stage or -1).
+    ``ready``: ``core.prepared(problem, grids)`` when the caller has it already."""
+    k, (model, P, T) = ready or prepared(problem, grids)
     check_shift(problem, model[0])
     N = problem.n_stages
     Jext = np.full((N + 1, grids.n + 1), np.inf)
@@ -76,11 +74,10 @@ def backward_pass(problem: OneStateProblem, grids: StageGrids):
 
 def solve(problem: OneStateProblem, grids: StageGrids) -> Solution:
     """Backward recursion on ``grids`` and forward reconstruction from ``problem.x0``."""
-    check_problem(problem, grids.n)
-    k = kernels(problem)
-    model, P, T = data = kernel_model(problem)
+    k, data = ready = prepared(problem, grids)
+    model, P, T = data
     t0 = time.perf_counter()
-    Jext, BL, BH, transitions, bad = backward_pass(problem, grids)
+    Jext, BL, BH, transitions, bad = backward_pass(problem, grids, ready)
     g0, d, n = grid = grids.kernel_grid()
     fail = -1
     if bad < 0:
