@@ -17,16 +17,20 @@ from ..config.schema import Scenario
 from ..errors import InfeasibleError, VehicleCannotFollowCycle
 from ..io.text import write_text_atomic
 from ..plots import sizing as splots
+from ..vehicles import architecture_of
 from .common import case_setup
 from .fuel_optimal import solve_case
 from .sweep import Case, failures_error, run_sweep
 
 
+def _source_key(sc: Scenario) -> str:
+    """The config key of the sized source's power (P_EGU,max on the series bus)."""
+    return architecture_of(sc.vehicle).source_power_key
+
+
 def _feasible(sc: Scenario, base_dir: Path, p_kW: float):
     """(feasible, fuel_L) of the scenario with the source power (P_EGU,max) = p_kW."""
-    from ..vehicles import architecture_of
-
-    s2 = apply_overrides(sc, {architecture_of(sc.vehicle).source_power_key: float(p_kW)}, origin="sizing bisection")
+    s2 = apply_overrides(sc, {_source_key(sc): float(p_kW)}, origin="sizing bisection")
     try:
         bus, cc = case_setup(s2, base_dir)
         return True, solve_case(s2, bus, cc).fuel_L
@@ -41,10 +45,7 @@ def min_egu_power(sc: Scenario, base_dir: Path) -> tuple[float, float, int]:
     ok, fuel = _feasible(sc, base_dir, hi)
     runs = 1
     if not ok:
-        from ..vehicles import architecture_of
-
-        key = architecture_of(sc.vehicle).source_power_key
-        raise InfeasibleError(f"infeasible even with {key} = {hi:g} kW (raise study.sizing.egu_power_max_kW)")
+        raise InfeasibleError(f"infeasible even with {_source_key(sc)} = {hi:g} kW (raise study.sizing.egu_power_max_kW)")
     ok_lo, fuel_lo = _feasible(sc, base_dir, lo)
     runs += 1
     if ok_lo:
@@ -62,12 +63,10 @@ def min_egu_power(sc: Scenario, base_dir: Path) -> tuple[float, float, int]:
 
 def sizing_case(case: Case, base_dir: Path):
     sc = case.scenario
-    from ..vehicles import architecture_of
-
     try:
         bus, cc = case_setup(sc, base_dir)
     except VehicleCannotFollowCycle:   # the vehicle file's source is too small: the demand at the largest size
-        top = apply_overrides(sc, {architecture_of(sc.vehicle).source_power_key: float(sc.study.sizing.egu_power_max_kW)},
+        top = apply_overrides(sc, {_source_key(sc): float(sc.study.sizing.egu_power_max_kW)},
                               origin="sizing: the demand at the largest source")
         bus, cc = case_setup(top, base_dir)
     dc = architecture_of(bus).source_demand_W(bus, cc)
