@@ -38,10 +38,12 @@ def _engine(problem):
     raise TypeError(f"not a DP problem: {type(problem).__name__}")
 
 
-def solve(problem, grids: StageGrids) -> Solution:
+def solve(problem, grids: StageGrids, screen_start: bool = False) -> Solution:
     """One DP pass on ``grids`` (backward recursion, forward reconstruction from x0) with the
-    problem's engine. Raises ``InfeasibleError`` with the first infeasible time step."""
-    return _engine(problem).solve(problem, grids)
+    problem's engine. Raises ``InfeasibleError`` with the first infeasible time step.
+    ``screen_start``: first check whether the problem fails in its first stages
+    (``core.start_fails``; the one-state and layered engines)."""
+    return _engine(problem).solve(problem, grids, screen_start=screen_start)
 
 
 def backward_pass(problem, grids: StageGrids) -> tuple:

@@ -11,7 +11,7 @@ the kernels' arrays (``kernel_model``) and the infeasibility diagnosis (``diagno
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -57,9 +57,17 @@ class BaseProblem:
     terminal_weight: float | None = None
     explain: Callable[[int, float, float], str] | None = field(default=None, compare=False)
 
+    # per-stage fields, (N, ...) arrays or None, that ``head`` cuts
+    STAGE_FIELDS = ("exo",)
+
     @property
     def n_stages(self) -> int:
         return np.asarray(self.exo).shape[0]
+
+    def head(self, stages: int):
+        """The problem's first ``stages`` stages with a free end (``start_fails``)."""
+        cut = {f: getattr(self, f)[:stages] for f in self.STAGE_FIELDS if getattr(self, f) is not None}
+        return replace(self, x_final=None, terminal_weight=None, **cut)
 
 
 @dataclass(frozen=True)
@@ -182,12 +190,30 @@ def trajectory_cost(problem, stage_costs: np.ndarray, x_end: float) -> float:
 
 def control_range(problem) -> np.ndarray:
     """(N, 2) first and last control index per stage the kernels try: the problem's
-    ``control_range`` or every control."""
+    ``control_range`` or every control. A stage whose first index exceeds its last (``EMPTY_RANGE``)
+    has no admissible control at any state (``empty_stage``)."""
     if problem.control_range is None:
         JR = np.zeros((problem.n_stages, 2), dtype=np.int64)
         JR[:, 1] = problem.controls.shape[0] - 1
         return JR
     return np.array(problem.control_range, dtype=np.int64)
+
+
+def empty_range(nu: int) -> tuple[int, int]:
+    """The control range (first, last) of a stage without any admissible control among ``nu``:
+    first > last, and the union (min of firsts, max of lasts) or the intersection (max, min)
+    with any other range behaves as the empty set."""
+    return nu, -1
+
+
+def empty_stage(JR: np.ndarray) -> int:
+    """The last stage whose control range is empty (first > last), -1 when none. Such a stage
+    has no admissible control from any state (the range is a superset of the admissible
+    controls), so the DP is infeasible, known before any backward stage: the engines report it
+    at once instead of after the backward pass reaches it (a sizing bisection's undersized
+    machines, 0.5-1 s of stages each, ``docs/engine.md``)."""
+    bad = np.flatnonzero(JR[:, 0] > JR[:, 1])
+    return int(bad[-1]) if bad.size else -1
 
 
 def kernels(problem):
@@ -280,6 +306,30 @@ def diagnose(problem, reach: tuple, stage: int, from_start: bool, start: str, fi
     return infeasible(problem, stage, f"from this stage on no state can reach {final}", lo, hi)
 
 
+def start_fails(problem, grids: StageGrids, reach: tuple, solve_fn: Callable) -> bool:
+    """Whether the problem is infeasible already in the stages before the one where the states
+    reachable from x0 run out (``reach``: the engine's ``reach_forward``, empty at stage e),
+    checked by solving stages 0..e with a free end (``solve_fn(problem, grids)``, the engine's
+    solve) before the whole backward pass. The head's last stage admits every state, so stage
+    by stage its bands contain the whole problem's (a bisection on a larger feasible set ends no
+    higher at a lower edge, no lower at an upper one), and a head that fails means the whole
+    problem fails (``tests/test_start_screen.py`` checks the decisions against the whole pass
+    over machine sizes across the threshold). The whole pass would report the same error
+    (``diagnose``: the stage where the reach runs out). False when the reach does not run out
+    or runs out in the last stage (nothing to save). For searches over sizes (``run`` with one
+    full-grid pass): an undersized machine fails within the first seconds of a cycle, after a
+    backward pass over all of it."""
+    empty = reach[2]
+    if empty < 0 or empty >= problem.n_stages - 1:
+        return False
+    stages = empty + 1
+    try:
+        solve_fn(problem.head(stages), StageGrids(grids.g0[: stages + 1], grids.d, grids.n))
+    except InfeasibleError:
+        return True
+    return False
+
+
 def solve_idp(
     problem,
     dx0: float,
@@ -315,7 +365,8 @@ def run(problem, dx: float, method: str = "idp", iterations: int = 5, reduction:
         memory_hint: str | None = None) -> IDPResult:
     """Solve ``problem`` by IDP (``method="idp"``: ``iterations`` passes, the first on the full
     grid of spacing ``dx`` over ``problem.x_bounds``) or by one DP pass on that grid
-    (``"dp"``). Refuses a problem whose arrays cannot fit in memory before any work
+    (``"dp"``, which first tries whether the problem fails in its first stages, ``start_fails``:
+    a search over sizes solves many problems that do). Refuses a problem whose arrays cannot fit in memory before any work
     (``memory_hint``: what to change, for the message)."""
     from . import solve
     from .memory import GENERIC_HINT, check_problem
@@ -326,7 +377,7 @@ def run(problem, dx: float, method: str = "idp", iterations: int = 5, reduction:
         return solve_idp(problem, dx, iterations, reduction, on_iteration)
     if method != "dp":
         raise ValueError(f"method must be 'idp' or 'dp', got {method!r}")
-    sol = solve(problem, StageGrids.full(lo, hi, dx, problem.n_stages))
+    sol = solve(problem, StageGrids.full(lo, hi, dx, problem.n_stages), screen_start=True)
     if on_iteration:
         on_iteration(0, sol)
     return IDPResult([sol])

@@ -22,14 +22,14 @@ boundary states per stage and layer; no control-index matrix (the forward pass r
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, ClassVar
 
 import numpy as np
 
 from .blocks import backward_in_blocks
-from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, kernels, prepared,
-                   terminal_cost, trajectory_cost)
+from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, empty_stage,
+                   kernels, prepared, start_fails, terminal_cost, trajectory_cost)
 from .model import ModelSpec
 
 
@@ -99,6 +99,17 @@ class LayeredProblem(BaseProblem):
     # core.kernel_model
     KERNEL_TEMPLATE: ClassVar[str] = "template_layered"
     KERNEL_ARRAYS: ClassVar[tuple[str, ...]] = ("shift", "controls", "controls2", "exo")
+    STAGE_FIELDS: ClassVar[tuple[str, ...]] = ("exo", "shift", "control_range")
+
+    def head(self, stages: int) -> "LayeredProblem":
+        """``BaseProblem.head``, free in y too; the window function sees all stages (its rows past
+        the head are dropped)."""
+        fn, n = self.control_range_fn, self.n_stages
+
+        def cut(lo, hi):
+            return np.asarray(fn(np.resize(lo, n), np.resize(hi, n)))[:stages]
+
+        return replace(super().head(stages), y_final_band=None, control_range_fn=None if fn is None else cut)
 
     @property
     def uses_resets(self) -> bool:
@@ -148,11 +159,8 @@ def _control_range(problem: LayeredProblem, grids: StageGrids | None = None) -> 
     if problem.control_range_fn is not None and grids is not None:
         lo = grids.g0[:-1]
         W = np.asarray(problem.control_range_fn(lo, lo + grids.d * (grids.n - 1)), dtype=np.int64)
-        JR[:, 0] = np.maximum(JR[:, 0], W[:, 0])
+        JR[:, 0] = np.maximum(JR[:, 0], W[:, 0])   # an empty intersection stays empty (core.empty_stage)
         JR[:, 1] = np.minimum(JR[:, 1], W[:, 1])
-        bad = JR[:, 0] > JR[:, 1]          # keep a stage with no candidate reportable
-        JR[bad, 0] = 0
-        JR[bad, 1] = problem.controls.shape[0] - 1
     return np.ascontiguousarray(JR)
 
 
@@ -248,6 +256,9 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | Non
     _terminal(problem, grids, Jext, BL, BH)
     YL, YH = _y_ranges(problem)
     JR = _control_range(problem, grids)
+    bad = empty_stage(JR)
+    if bad >= 0:   # no admissible control at any state of some stage: infeasible, no stage run
+        return Jext, BL, BH, YL, YH, 0, bad, 0
     grid = grids.kernel_grid()
     # the branch and bound is part of _stage_yfix (the shared-cost and general kernels have none)
     opts = (not problem.discrete, problem.uses_resets, m.y_next_independent_of_x, m.cost_independent_of_y,
@@ -258,9 +269,16 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | Non
     return Jext, BL, BH, YL, YH, int(transitions), int(bad), int(bounds)
 
 
-def solve(problem: LayeredProblem, grids: StageGrids) -> Solution:
+def solve(problem: LayeredProblem, grids: StageGrids, screen_start: bool = False) -> Solution:
+    """Backward recursion on ``grids`` and forward reconstruction from (x0, y0);
+    ``screen_start``: first ``core.start_fails``."""
     k, data = ready = prepared(problem, grids)
     model, P, T = data
+    start = f"x0 = {problem.x0}, y0 = {problem.y0}"
+    if screen_start:
+        reach = k.reach_forward(problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))
+        if start_fails(problem, grids, reach, solve):
+            raise diagnose(problem, reach, reach[2], False, start, "the final state")
     t0 = time.perf_counter()
     Jext, BL, BH, YL, YH, transitions, bad, bounds = backward_pass(problem, grids, ready)
     fail = -1
@@ -269,8 +287,7 @@ def solve(problem: LayeredProblem, grids: StageGrids) -> Solution:
                                            _layers(problem), (YL, YH), (Jext, BL, BH), _control_range(problem, grids))
     if bad >= 0 or fail >= 0:
         reach = k.reach_forward(problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))
-        raise diagnose(problem, reach, max(bad, fail), bad < 0, f"x0 = {problem.x0}, y0 = {problem.y0}",
-                       "the final state")
+        raise diagnose(problem, reach, max(bad, fail), bad < 0, start, "the final state")
     runtime = time.perf_counter() - t0
     cost = trajectory_cost(problem, Lc, X[-1])
     U, V = model[1], model[2]

@@ -23,8 +23,8 @@ from typing import ClassVar
 import numpy as np
 
 from .blocks import backward_in_blocks
-from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, kernels, prepared,
-                   terminal_cost, trajectory_cost)
+from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, empty_stage,
+                   kernels, prepared, start_fails, terminal_cost, trajectory_cost)
 from .model import ModelSpec
 
 
@@ -38,7 +38,9 @@ class OneStateProblem(BaseProblem):
     params, tables: the model's parameters and tables (a float64 array each, or NamedTuples of
                 floats and arrays), passed to its functions as p and t.
     control_range: optional (N, 2) first/last control index that can be admissible per stage,
-                a superset the model guarantees (lets the kernel skip hopeless controls).
+                a superset the model guarantees (lets the kernel skip hopeless controls); first
+                > last (``core.empty_range``): no control is admissible at that stage from any
+                state, and the problem is reported infeasible before the backward pass.
     exo, x0, x_bounds, x_final, x_final_tol, terminal_weight, explain: ``core.BaseProblem``.
     """
 
@@ -53,6 +55,7 @@ class OneStateProblem(BaseProblem):
     # core.kernel_model
     KERNEL_TEMPLATE: ClassVar[str] = "template_onestate"
     KERNEL_ARRAYS: ClassVar[tuple[str, ...]] = ("shift", "controls", "exo")
+    STAGE_FIELDS: ClassVar[tuple[str, ...]] = ("exo", "shift", "control_range")
 
 
 def backward_pass(problem: OneStateProblem, grids: StageGrids, ready: tuple | None = None):
@@ -66,16 +69,25 @@ def backward_pass(problem: OneStateProblem, grids: StageGrids, ready: tuple | No
     BH = np.full(N + 1, np.nan)
     Jext[N], BL[N], BH[N] = terminal_cost(problem, grids)
     JR = np.ascontiguousarray(control_range(problem))
+    bad = empty_stage(JR)
+    if bad >= 0:   # no admissible control at any state of some stage: infeasible, no stage run
+        return Jext, BL, BH, 0, bad
     grid = grids.kernel_grid()
     store = (Jext, BL, BH)
     transitions, bad = backward_in_blocks(N, lambda lo, hi: k.backward(model, P, T, grid, store, BISECT_ITERS, JR, lo, hi))
     return Jext, BL, BH, int(transitions), int(bad)
 
 
-def solve(problem: OneStateProblem, grids: StageGrids) -> Solution:
-    """Backward recursion on ``grids`` and forward reconstruction from ``problem.x0``."""
+def solve(problem: OneStateProblem, grids: StageGrids, screen_start: bool = False) -> Solution:
+    """Backward recursion on ``grids`` and forward reconstruction from ``problem.x0``;
+    ``screen_start``: first ``core.start_fails``."""
     k, data = ready = prepared(problem, grids)
     model, P, T = data
+    start, final = f"x0 = {problem.x0}", f"the final state {problem.x_final} ± {problem.x_final_tol}"
+    if screen_start:
+        reach = k.reach_forward(problem.x0, *data, *problem.x_bounds)
+        if start_fails(problem, grids, reach, solve):
+            raise diagnose(problem, reach, reach[2], False, start, final)
     t0 = time.perf_counter()
     Jext, BL, BH, transitions, bad = backward_pass(problem, grids, ready)
     g0, d, n = grid = grids.kernel_grid()
@@ -84,8 +96,7 @@ def solve(problem: OneStateProblem, grids: StageGrids) -> Solution:
         X, jidx, L, fail = k.forward(problem.x0, model, P, T, grid, (Jext, BL, BH))
     if bad >= 0 or fail >= 0:
         reach = k.reach_forward(problem.x0, *data, *problem.x_bounds)
-        raise diagnose(problem, reach, max(bad, fail), bad < 0, f"x0 = {problem.x0}",
-                       f"the final state {problem.x_final} ± {problem.x_final_tol}")
+        raise diagnose(problem, reach, max(bad, fail), bad < 0, start, final)
     runtime = time.perf_counter() - t0
     cost = trajectory_cost(problem, L, X[-1])
     pos = (problem.x0 - g0[0]) / d

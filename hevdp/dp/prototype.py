@@ -87,8 +87,9 @@ def backward_pass(problem: StepProblem, grids: StageGrids):
     return J, bands, N * n * nu, -1
 
 
-def solve(problem: StepProblem, grids: StageGrids) -> Solution:
-    """One backward pass on ``grids`` and the forward reconstruction from x0."""
+def solve(problem: StepProblem, grids: StageGrids, screen_start: bool = False) -> Solution:
+    """One backward pass on ``grids`` and the forward reconstruction from x0 (``screen_start``
+    is ignored: a prototype has no forward reach, see ``core.start_fails``)."""
     t0 = time.perf_counter()
     J, bands, transitions, bad = backward_pass(problem, grids)
     lo, hi = problem.x_bounds

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..dp import OneStateProblem
+from ..dp.core import empty_range
 from ..limits import require_memory
 from ..models import series_dp as sd
 from ..models.series import SeriesBus, TractionDemand
@@ -113,8 +114,9 @@ def admissible_control_range(U: np.ndarray, W: np.ndarray, R: float, uoc_min: fl
     charge (a superset for the kernel): P_bat <= P_aux + P_dc,hi (the EGU cannot absorb power)
     and P_bat >= P_aux + P_dc,lo - P_EGU,max, with P_bat = U_oc I - R I^2 at its most
     favourable OCV (uoc_min/uoc_max: scalars or per-stage arrays, e.g. the OCV range of an IDP
-    window). Stages without any candidate keep the full range (the engine then
-    reports them infeasible with the model's reason)."""
+    window). A stage without any candidate gets the empty range (``core.empty_range``): no
+    SOC can serve it, and the engine reports the problem infeasible, with the model's reason,
+    without running the backward pass (an undersized machine in a sizing bisection)."""
     u = U[None, :]
     uoc_min = np.reshape(uoc_min, (-1, 1)) if np.ndim(uoc_min) else uoc_min   # per stage or scalar
     uoc_max = np.reshape(uoc_max, (-1, 1)) if np.ndim(uoc_max) else uoc_max
@@ -123,8 +125,9 @@ def admissible_control_range(U: np.ndarray, W: np.ndarray, R: float, uoc_min: fl
     ok = (pb_min <= W[:, 1:2] + surplus_W + 1e-9) & (pb_max >= W[:, 0:1] - p_egu_max - 1e-9)
     JR = np.empty((W.shape[0], 2), dtype=np.int64)
     anyok = ok.any(axis=1)
-    JR[:, 0] = np.where(anyok, ok.argmax(axis=1), 0)
-    JR[:, 1] = np.where(anyok, U.size - 1 - ok[:, ::-1].argmax(axis=1), U.size - 1)
+    none_first, none_last = empty_range(U.size)
+    JR[:, 0] = np.where(anyok, ok.argmax(axis=1), none_first)
+    JR[:, 1] = np.where(anyok, U.size - 1 - ok[:, ::-1].argmax(axis=1), none_last)
     return JR
 
 
