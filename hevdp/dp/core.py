@@ -190,8 +190,8 @@ def trajectory_cost(problem, stage_costs: np.ndarray, x_end: float) -> float:
 
 def control_range(problem) -> np.ndarray:
     """(N, 2) first and last control index per stage the kernels try: the problem's
-    ``control_range`` or every control. A stage whose first index exceeds its last (``EMPTY_RANGE``)
-    has no admissible control at any state (``empty_stage``)."""
+    ``control_range`` or every control. A stage whose first index exceeds its last
+    (``empty_range``) has no admissible control at any state (``empty_stage``)."""
     if problem.control_range is None:
         JR = np.zeros((problem.n_stages, 2), dtype=np.int64)
         JR[:, 1] = problem.controls.shape[0] - 1
@@ -366,8 +366,8 @@ def run(problem, dx: float, method: str = "idp", iterations: int = 5, reduction:
     """Solve ``problem`` by IDP (``method="idp"``: ``iterations`` passes, the first on the full
     grid of spacing ``dx`` over ``problem.x_bounds``) or by one DP pass on that grid
     (``"dp"``, which first tries whether the problem fails in its first stages, ``start_fails``:
-    a search over sizes solves many problems that do). Refuses a problem whose arrays cannot fit in memory before any work
-    (``memory_hint``: what to change, for the message)."""
+    a search over sizes solves many problems that do). Refuses a problem whose arrays cannot fit
+    in memory before any work (``memory_hint``: what to change, for the message)."""
     from . import solve
     from .memory import GENERIC_HINT, check_problem
 

@@ -275,6 +275,7 @@ def solve(problem: LayeredProblem, grids: StageGrids, screen_start: bool = False
     k, data = ready = prepared(problem, grids)
     model, P, T = data
     start = f"x0 = {problem.x0}, y0 = {problem.y0}"
+    reach = None   # the forward reach from x0: the screen's, else computed on failure
     if screen_start:
         reach = k.reach_forward(problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))
         if start_fails(problem, grids, reach, solve):
@@ -286,7 +287,8 @@ def solve(problem: LayeredProblem, grids: StageGrids, screen_start: bool = False
         X, Y, ju, jv, Lc, fail = k.forward(problem.x0, problem.y0, model, P, T, grids.kernel_grid(),
                                            _layers(problem), (YL, YH), (Jext, BL, BH), _control_range(problem, grids))
     if bad >= 0 or fail >= 0:
-        reach = k.reach_forward(problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))
+        if reach is None:
+            reach = k.reach_forward(problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))
         raise diagnose(problem, reach, max(bad, fail), bad < 0, start, "the final state")
     runtime = time.perf_counter() - t0
     cost = trajectory_cost(problem, Lc, X[-1])

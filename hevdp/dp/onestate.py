@@ -84,6 +84,7 @@ def solve(problem: OneStateProblem, grids: StageGrids, screen_start: bool = Fals
     k, data = ready = prepared(problem, grids)
     model, P, T = data
     start, final = f"x0 = {problem.x0}", f"the final state {problem.x_final} ± {problem.x_final_tol}"
+    reach = None   # the forward reach from x0: the screen's, else computed on failure
     if screen_start:
         reach = k.reach_forward(problem.x0, *data, *problem.x_bounds)
         if start_fails(problem, grids, reach, solve):
@@ -95,7 +96,8 @@ def solve(problem: OneStateProblem, grids: StageGrids, screen_start: bool = Fals
     if bad < 0:
         X, jidx, L, fail = k.forward(problem.x0, model, P, T, grid, (Jext, BL, BH))
     if bad >= 0 or fail >= 0:
-        reach = k.reach_forward(problem.x0, *data, *problem.x_bounds)
+        if reach is None:
+            reach = k.reach_forward(problem.x0, *data, *problem.x_bounds)
         raise diagnose(problem, reach, max(bad, fail), bad < 0, start, final)
     runtime = time.perf_counter() - t0
     cost = trajectory_cost(problem, L, X[-1])
