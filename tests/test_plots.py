@@ -63,3 +63,37 @@ def test_model_figures(tmp_path):
     assert [p.name for p in paths] == ["motor_efficiency.png", "battery_ocv.png", "pe_efficiency.png", "egu_efficiency.png"]
     for p in paths:
         assert _real_png(p), p
+
+
+def test_motor_temperatures_one_case_per_cycle(tmp_path):
+    """Fig. 6.13 of a gear sweep: one case per cycle (the one-gear case), not all of them."""
+    import pandas as pd
+
+    from hevdp.plots import motors
+
+    rows, trajs = [], {}
+    t = np.arange(300.0)
+    for cyc in ("braunschweig", "manhattan"):
+        for g2 in (2.0, 1.0, 1.4):
+            for vd in (False, True):
+                cid = f"{cyc}-{g2}-{vd}"
+                rows.append({"case_id": cid, "cycle": cyc, "gear2_factor": g2, "voltage_dependent": vd})
+                p = tmp_path / f"{cid}.parquet"
+                pd.DataFrame({"time_s": t, "winding_C": 40 + g2 * np.sin(t / 30) ** 2,
+                              "rest_C": 40 + 0.5 * g2 * np.sin(t / 60) ** 2}).to_parquet(p)
+                trajs[cid] = p
+    drawn = []
+    real_plot = motors.plt.Axes.plot
+
+    def spy(ax, x, y, *a, **k):
+        drawn.append(k.get("label"))
+        return real_plot(ax, x, y, *a, **k)
+
+    motors.plt.Axes.plot = spy
+    try:
+        png = motors.figure_6_13(pd.DataFrame(rows), trajs, tmp_path / "plots")
+    finally:
+        motors.plt.Axes.plot = real_plot
+    assert drawn == ["Braunschweig: windings ϑ_w", "Braunschweig: other parts ϑ_r",
+                     "Manhattan: windings ϑ_w", "Manhattan: other parts ϑ_r"]
+    assert _real_png(png)

@@ -12,15 +12,23 @@ from .common import save
 
 
 def figure_6_13(summary: pd.DataFrame, trajectories: dict[str, Path], pdir: Path) -> Path:
+    """One case per cycle: the S1-sized motor with the envelope at the nominal voltage and the
+    fewest gears of the study (one gear where the study has it; a gear sweep drew all 21 of its
+    cases over each other before, with 42 legend entries that squeezed the axes)."""
     fig, ax = plt.subplots(figsize=style.size("page", 0.42))
-    for q, (_, r) in enumerate(summary.sort_values(["cycle", "voltage_dependent"]).iterrows()):
+    rows = summary[~summary["voltage_dependent"].astype(bool)]
+    if "gear2_factor" in rows:
+        rows = rows.sort_values("gear2_factor", kind="stable")
+    for q, (_, r) in enumerate(rows.groupby("cycle", sort=True).head(1).sort_values("cycle").iterrows()):
         p = trajectories.get(r["case_id"])
-        if p is None or not Path(p).exists() or r["voltage_dependent"]:
+        if p is None or not Path(p).exists():
             continue
         t = pd.read_parquet(p)
         c = style.cycle_color(r["cycle"], q)
-        ax.plot(t["time_s"], t["winding_C"], lw=0.9, color=c, label=f"{style.cycle_name(r['cycle'])}: windings ϑ_w")
-        ax.plot(t["time_s"], t["rest_C"], lw=0.9, ls="--", color=c, label=f"{style.cycle_name(r['cycle'])}: other parts ϑ_r")
+        g2 = r.get("gear2_factor", 1.0)
+        name = style.cycle_name(r["cycle"]) + ("" if g2 == 1.0 else f" (i_2/i_1 = {g2:g})")
+        ax.plot(t["time_s"], t["winding_C"], lw=0.9, color=c, label=f"{name}: windings ϑ_w")
+        ax.plot(t["time_s"], t["rest_C"], lw=0.9, ls="--", color=c, label=f"{name}: other parts ϑ_r")
     ax.axhline(160.0, color="k", lw=0.7, ls=":", label="limit ϑ_max = 160 °C")
     ax.set_xlabel("time t (s)"); ax.set_ylabel("temperature ϑ (°C)")
     ax.set_title("Motor temperatures at the S1 size", loc="left")
