@@ -91,6 +91,27 @@ def test_screen_decides_as_the_whole_pass_gears(bus, braunschweig):
     _check(_decisions([_gears(_bus(bus, p), braunschweig) for p in EGU_KW]))
 
 
+def test_screen_with_a_window_range_function(bus, braunschweig):
+    """The thermal problem's per-window control range (``control_range_fn``) through the head:
+    the same outcomes with and without the screen, and the screen decides the small EGU."""
+    from hevdp.dp.layered import _layers, solve
+    from hevdp.studies.multistate import build_thermal_problem
+
+    demand = slice_demand(braunschweig[1], 0, STAGES)
+    out = []
+    for kw in (100.0, 200.0):
+        prob = build_thermal_problem(_bus(bus, kw), demand, control_grid(-120.0, 480.0, 4.0), np.array([0.0, 5e3]),
+                                     2.0, 34700.0, 0.85, 0.85, 2e-3, (20.0, 30.0), 1.0, 25.0, (20.0, 30.0), 1.0,
+                                     soc_bounds=SOC_BOUNDS)
+        assert prob.control_range_fn is not None
+        grids = dp.StageGrids.full(*SOC_BOUNDS, 0.005, prob.n_stages)
+        assert _outcome(prob, grids, True) == _outcome(prob, grids, False)
+        k, data = core.prepared(prob, grids)
+        reach = k.reach_forward(prob.x0, prob.y0, *data, *prob.x_bounds, _layers(prob))
+        out.append((_outcome(prob, grids, True)[0], core.start_fails(prob, grids, reach, solve)))
+    assert out == [("infeasible", True), ("ok", False)]
+
+
 def test_empty_stage_is_reported_without_a_backward_stage(bus, braunschweig):
     """A stage no state can serve: the same error as when the kernels had tried every control
     there (the range the problems carried before), and no transition evaluated."""
