@@ -498,9 +498,45 @@ def test_control_range_is_a_superset(short_problem):
     import dataclasses
 
     grids = StageGrids.full(0, 1, 2e-3, short_problem.n_stages)
-    assert short_problem.control_range is not None
+    assert short_problem.control_range is not None and short_problem.control_range_fn is not None
     a = solve(short_problem, grids)
-    b = solve(dataclasses.replace(short_problem, control_range=None), grids)
+    b = solve(dataclasses.replace(short_problem, control_range=None, control_range_fn=None), grids)
     assert a.cost == pytest.approx(b.cost, rel=1e-12)
     np.testing.assert_allclose(a.x, b.x, atol=1e-12)
     assert a.transitions < b.transitions
+
+
+def test_window_control_range_changes_nothing_but_the_work(short_problem):
+    """The per-window range (``control_range_fn``: the power balance at the OCV range of an IDP
+    tube) skips only controls that no state of the tube admits: the same cost-to-go bit for
+    bit, the same optimum, fewer evaluations on a narrow tube."""
+    import dataclasses
+
+    from hevdp.dp import backward_pass
+
+    full = StageGrids.full(0.5, 0.95, 2e-3, short_problem.n_stages)
+    tube = StageGrids.tube(solve(short_problem, full).x, 0.05, full.n, 0.5, 0.95)
+    plain = dataclasses.replace(short_problem, control_range_fn=None)
+    a, b = backward_pass(short_problem, tube), backward_pass(plain, tube)
+    for x, y in zip(a[:3], b[:3]):
+        np.testing.assert_array_equal(x, y)
+    assert a[3] < 0.95 * b[3]
+    sa, sb = solve(short_problem, tube), solve(plain, tube)
+    assert sa.cost == sb.cost
+    np.testing.assert_array_equal(sa.x, sb.x)
+
+
+def test_ocv_window_holds_every_ocv_of_the_window():
+    """The OCV range of a SOC window (for the per-window control range) holds the OCV at every
+    SOC inside, for a table that rises with the SOC and for one that does not."""
+    from hevdp.studies.soc_problem import ocv_window
+
+    rng = np.random.default_rng(3)
+    soc_tab = np.linspace(0.0, 1.0, 201)
+    for table in (300 + 100 * soc_tab, 300 + 100 * soc_tab + 8 * np.sin(40 * soc_tab)):
+        x_lo = rng.uniform(0, 0.9, 50)
+        x_hi = x_lo + rng.uniform(0, 0.1, 50)
+        lo, hi = ocv_window(table, x_lo, x_hi)
+        for a, b, ul, uh in zip(x_lo, x_hi, lo, hi):
+            inside = np.interp(np.linspace(a, b, 997), soc_tab, table)
+            assert ul <= inside.min() + 1e-12 and uh >= inside.max() - 1e-12

@@ -116,14 +116,14 @@ def test_empty_stage_is_reported_without_a_backward_stage(bus, braunschweig):
     """A stage no state can serve: the same error as when the kernels had tried every control
     there (the range the problems carried before), and no transition evaluated."""
     prob = _one_state(_bus(bus, 120.0), slice_demand(braunschweig[1], 0, STAGES))
-    JR = core.control_range(prob)
+    grids = dp.StageGrids.full(*SOC_BOUNDS, 0.005, prob.n_stages)
+    JR = core.window_control_range(prob, grids)   # the stage's range, narrowed to its grid's OCV
     k = core.empty_stage(JR)
     assert k >= 0
     full = JR.copy()
     bad = full[:, 0] > full[:, 1]
     full[bad] = (0, prob.controls.size - 1)
-    tried = dataclasses.replace(prob, control_range=full)
-    grids = dp.StageGrids.full(*SOC_BOUNDS, 0.005, prob.n_stages)
+    tried = dataclasses.replace(prob, control_range=full, control_range_fn=None)
     *_, transitions, first_bad = dp.backward_pass(prob, grids)
     assert (transitions, first_bad) == (0, k)
     *_, transitions_tried, first_bad_tried = dp.backward_pass(tried, grids)

@@ -65,8 +65,12 @@ class BaseProblem:
         return np.asarray(self.exo).shape[0]
 
     def head(self, stages: int):
-        """The problem's first ``stages`` stages with a free end (``start_fails``)."""
+        """The problem's first ``stages`` stages with a free end (``start_fails``); a window
+        range function (``control_range_fn``) sees all stages, its rows past the head dropped."""
         cut = {f: getattr(self, f)[:stages] for f in self.STAGE_FIELDS if getattr(self, f) is not None}
+        fn, n = getattr(self, "control_range_fn", None), self.n_stages
+        if fn is not None:
+            cut["control_range_fn"] = lambda lo, hi: np.asarray(fn(np.resize(lo, n), np.resize(hi, n)))[:stages]
         return replace(self, x_final=None, terminal_weight=None, **cut)
 
 
@@ -197,6 +201,21 @@ def control_range(problem) -> np.ndarray:
         JR[:, 1] = problem.controls.shape[0] - 1
         return JR
     return np.array(problem.control_range, dtype=np.int64)
+
+
+def window_control_range(problem, grids: "StageGrids") -> np.ndarray:
+    """``control_range`` narrowed per stage to the controls that can be admissible from the
+    states of that stage's grid (``control_range_fn(x_lo, x_hi)`` of the problem, when it has
+    one: a superset for the window, e.g. the power balance at the OCV range of an IDP tube). An
+    empty intersection stays empty (``empty_stage``)."""
+    JR = control_range(problem)
+    fn = getattr(problem, "control_range_fn", None)
+    if fn is not None:
+        lo = grids.g0[:-1]
+        W = np.asarray(fn(lo, lo + grids.d * (grids.n - 1)), dtype=np.int64)
+        JR[:, 0] = np.maximum(JR[:, 0], W[:, 0])
+        JR[:, 1] = np.minimum(JR[:, 1], W[:, 1])
+    return np.ascontiguousarray(JR)
 
 
 def empty_range(nu: int) -> tuple[int, int]:

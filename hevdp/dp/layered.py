@@ -28,8 +28,8 @@ from typing import Callable, ClassVar
 import numpy as np
 
 from .blocks import backward_in_blocks
-from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, empty_stage,
-                   kernels, prepared, start_fails, terminal_cost, trajectory_cost)
+from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage, kernels,
+                   prepared, start_fails, terminal_cost, trajectory_cost, window_control_range)
 from .model import ModelSpec
 
 
@@ -102,14 +102,8 @@ class LayeredProblem(BaseProblem):
     STAGE_FIELDS: ClassVar[tuple[str, ...]] = ("exo", "shift", "control_range")
 
     def head(self, stages: int) -> "LayeredProblem":
-        """``BaseProblem.head``, free in y too; the window function sees all stages (its rows past
-        the head are dropped)."""
-        fn, n = self.control_range_fn, self.n_stages
-
-        def cut(lo, hi):
-            return np.asarray(fn(np.resize(lo, n), np.resize(hi, n)))[:stages]
-
-        return replace(super().head(stages), y_final_band=None, control_range_fn=None if fn is None else cut)
+        """``BaseProblem.head``, free in y too."""
+        return replace(super().head(stages), y_final_band=None)
 
     @property
     def uses_resets(self) -> bool:
@@ -152,16 +146,6 @@ def _terminal(problem: LayeredProblem, grids: StageGrids, Jext, BL, BH) -> None:
     far = (yv < ylo - L.dy * (1 - 1e-9)) | (yv > yhi + L.dy * (1 - 1e-9))
     Jext[N, far, :] = np.inf
     BL[N, far], BH[N, far] = np.inf, -np.inf
-
-
-def _control_range(problem: LayeredProblem, grids: StageGrids | None = None) -> np.ndarray:
-    JR = control_range(problem)
-    if problem.control_range_fn is not None and grids is not None:
-        lo = grids.g0[:-1]
-        W = np.asarray(problem.control_range_fn(lo, lo + grids.d * (grids.n - 1)), dtype=np.int64)
-        JR[:, 0] = np.maximum(JR[:, 0], W[:, 0])   # an empty intersection stays empty (core.empty_stage)
-        JR[:, 1] = np.minimum(JR[:, 1], W[:, 1])
-    return np.ascontiguousarray(JR)
 
 
 def _same(a: float, b: float) -> bool:
@@ -255,7 +239,7 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | Non
     BH = np.full((N + 1, L.n), -np.inf)
     _terminal(problem, grids, Jext, BL, BH)
     YL, YH = _y_ranges(problem)
-    JR = _control_range(problem, grids)
+    JR = window_control_range(problem, grids)
     bad = empty_stage(JR)
     if bad >= 0:   # no admissible control at any state of some stage: infeasible, no stage run
         return Jext, BL, BH, YL, YH, 0, bad, 0
@@ -285,7 +269,7 @@ def solve(problem: LayeredProblem, grids: StageGrids, screen_start: bool = False
     fail = -1
     if bad < 0:
         X, Y, ju, jv, Lc, fail = k.forward(problem.x0, problem.y0, model, P, T, grids.kernel_grid(),
-                                           _layers(problem), (YL, YH), (Jext, BL, BH), _control_range(problem, grids))
+                                           _layers(problem), (YL, YH), (Jext, BL, BH), window_control_range(problem, grids))
     if bad >= 0 or fail >= 0:
         if reach is None:
             reach = k.reach_forward(problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))

@@ -17,14 +17,14 @@ section 4.1.2, ref. [113]); no control index matrix is stored.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from typing import ClassVar
+from dataclasses import dataclass, field
+from typing import Callable, ClassVar
 
 import numpy as np
 
 from .blocks import backward_in_blocks
-from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, control_range, diagnose, empty_stage,
-                   kernels, prepared, start_fails, terminal_cost, trajectory_cost)
+from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage, kernels,
+                   prepared, start_fails, terminal_cost, trajectory_cost, window_control_range)
 from .model import ModelSpec
 
 
@@ -41,6 +41,9 @@ class OneStateProblem(BaseProblem):
                 a superset the model guarantees (lets the kernel skip hopeless controls); first
                 > last (``core.empty_range``): no control is admissible at that stage from any
                 state, and the problem is reported infeasible before the backward pass.
+    control_range_fn: optional callable(x_lo[N], x_hi[N]) -> (N, 2) control range that can be
+                admissible from states in [x_lo, x_hi] (a superset; used per IDP window,
+                intersected with control_range, ``core.window_control_range``).
     exo, x0, x_bounds, x_final, x_final_tol, terminal_weight, explain: ``core.BaseProblem``.
     """
 
@@ -50,6 +53,7 @@ class OneStateProblem(BaseProblem):
     params: object
     tables: object
     control_range: np.ndarray | None = None
+    control_range_fn: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = field(default=None, compare=False)
 
     # its kernel template and the fields of the kernels' model group (S, U, W): core.kernels,
     # core.kernel_model
@@ -58,9 +62,11 @@ class OneStateProblem(BaseProblem):
     STAGE_FIELDS: ClassVar[tuple[str, ...]] = ("exo", "shift", "control_range")
 
 
-def backward_pass(problem: OneStateProblem, grids: StageGrids, ready: tuple | None = None):
+def backward_pass(problem: OneStateProblem, grids: StageGrids, ready: tuple | None = None,
+                  JR: np.ndarray | None = None):
     """The backward recursion alone: (Jext (N+1, n+1), BL, BH, transitions, first bad stage or -1).
-    ``ready``: ``core.prepared(problem, grids)`` when the caller has it already."""
+    ``ready``: ``core.prepared(problem, grids)``, ``JR``: ``core.window_control_range(problem,
+    grids)``, when the caller has them already."""
     k, (model, P, T) = ready or prepared(problem, grids)
     check_shift(problem, model[0])
     N = problem.n_stages
@@ -68,7 +74,7 @@ def backward_pass(problem: OneStateProblem, grids: StageGrids, ready: tuple | No
     BL = np.full(N + 1, np.nan)
     BH = np.full(N + 1, np.nan)
     Jext[N], BL[N], BH[N] = terminal_cost(problem, grids)
-    JR = np.ascontiguousarray(control_range(problem))
+    JR = window_control_range(problem, grids) if JR is None else JR
     bad = empty_stage(JR)
     if bad >= 0:   # no admissible control at any state of some stage: infeasible, no stage run
         return Jext, BL, BH, 0, bad
@@ -90,11 +96,12 @@ def solve(problem: OneStateProblem, grids: StageGrids, screen_start: bool = Fals
         if start_fails(problem, grids, reach, solve):
             raise diagnose(problem, reach, reach[2], False, start, final)
     t0 = time.perf_counter()
-    Jext, BL, BH, transitions, bad = backward_pass(problem, grids, ready)
+    JR = window_control_range(problem, grids)
+    Jext, BL, BH, transitions, bad = backward_pass(problem, grids, ready, JR)
     g0, d, n = grid = grids.kernel_grid()
     fail = -1
     if bad < 0:
-        X, jidx, L, fail = k.forward(problem.x0, model, P, T, grid, (Jext, BL, BH))
+        X, jidx, L, fail = k.forward(problem.x0, model, P, T, grid, (Jext, BL, BH), JR)
     if bad >= 0 or fail >= 0:
         if reach is None:
             reach = k.reach_forward(problem.x0, *data, *problem.x_bounds)

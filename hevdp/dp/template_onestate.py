@@ -44,17 +44,19 @@ def _lerp(Jn, m, frac):
 
 @njit(cache=True)
 def _scan_shift(k, x, y, ctx, first):
-    """The one-state ENGINE_SCAN (template_common.py): every control j whose next state
-    x + S[k, j] lies in the next stage's band [bl, bh]; value = cost + linear interpolation
-    of J_{k+1}; y is ignored. ctx = (model, P, T, nxt, d, n). Returns (value, j, 0)."""
-    model, P, T, nxt, d, nn = ctx
+    """The one-state ENGINE_SCAN (template_common.py): every control j of the stage's range
+    ja..jb (the superset ``JR[k]`` of the admissible ones: outside it every cost is infinite)
+    whose next state x + S[k, j] lies in the next stage's band [bl, bh]; value = cost + linear
+    interpolation of J_{k+1}; y is ignored. ctx = (model, P, T, nxt, d, n, ja, jb). Returns
+    (value, j, 0)."""
+    model, P, T, nxt, d, nn, ja, jb = ctx
     S, U, W, nf = model
     Jn, g0n, bl, bh = nxt
     F = _features_at(x, nf, P, T)
     best = INF
     arg = -1
     w = W[k]
-    for j in range(U.shape[0]):
+    for j in range(ja, jb + 1):
         xn = x + S[k, j]
         if xn < bl or xn > bh:
             continue
@@ -140,7 +142,7 @@ def backward(model, P, T, grid, store, bisect_iters, JR, k_lo, k_hi):
         _features_grid(g0k, d, n, nf, P, T, F)
         nxt = (Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1])
         total += _stage(k, model, P, T, F, (g0k, d, n), nxt, Jk, JR[k, 0], JR[k, 1])
-        ctx = (model, P, T, nxt, d, n)
+        ctx = (model, P, T, nxt, d, n, JR[k, 0], JR[k, 1])
         ilo, ihi = _feasible_nodes(Jk, n)
         if ilo < 0:
             samples = SUBCELL_SAMPLES
@@ -161,8 +163,9 @@ def backward(model, P, T, grid, store, bisect_iters, JR, k_lo, k_hi):
 
 
 @njit(cache=True)
-def forward(x0, model, P, T, grid, store):
-    """Optimal trajectory from x0 by re-minimising stage cost + interpolated cost-to-go.
+def forward(x0, model, P, T, grid, store, JR):
+    """Optimal trajectory from x0 by re-minimising stage cost + interpolated cost-to-go over
+    the controls JR[k, 0]..JR[k, 1] of each stage (those of the backward pass).
 
     Returns (X[N+1], J index per stage[N], stage costs[N], first failing stage or -1)."""
     S, U, W, nf = model
@@ -175,7 +178,7 @@ def forward(x0, model, P, T, grid, store):
     X[0] = x0
     for k in range(N):
         nxt = (Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1])
-        c, j, _ = _best_at(k, X[k], 0.0, (model, P, T, nxt, d, n))
+        c, j, _ = _best_at(k, X[k], 0.0, (model, P, T, nxt, d, n, JR[k, 0], JR[k, 1]))
         if j < 0 or not (c < INF):
             return X, Jidx, L, k
         Jidx[k] = j

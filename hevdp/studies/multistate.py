@@ -14,8 +14,8 @@ from ..models import series_dp as sd
 from ..models import battery_thermal as bt
 from ..models.series import SeriesBus, TractionDemand
 from .fuel_optimal import run_solver
-from .soc_problem import (admissible_control_range, explain_stage, series_params, soc_shifts,
-                          stage_exo)
+from .soc_problem import (admissible_control_range, explain_stage, series_params, soc_shifts, stage_exo,
+                          window_control_ranges)
 
 
 def _common(bus: SeriesBus, demand: TractionDemand, controls_A: np.ndarray, dt_s: float):
@@ -27,18 +27,6 @@ def _common(bus: SeriesBus, demand: TractionDemand, controls_A: np.ndarray, dt_s
         return explain_stage(bus, demand, k, dt_s, soc_lo, soc_hi)
 
     return W, U, S, explain
-
-
-def _control_ranges(ocv: np.ndarray, range_at):
-    """From ``range_at(uoc_lo, uoc_hi) -> (N, 2)`` control ranges: the range over the whole OCV
-    table and the per-window function the engine calls for each IDP tube (the OCV rises with
-    the SOC, so a SOC window maps to the OCV interval of its ends)."""
-    soc_tab = np.linspace(0.0, 1.0, ocv.size)
-
-    def range_fn(x_lo, x_hi):
-        return range_at(np.interp(x_lo, soc_tab, ocv), np.interp(x_hi, soc_tab, ocv))
-
-    return range_at(float(ocv.min()), float(ocv.max())), range_fn
 
 
 def build_thermal_problem(
@@ -85,7 +73,7 @@ def build_thermal_problem(
         J = np.stack([admissible_control_range(U, Wr, float(rr), ulo, uhi, bus.egu.max_power_W) for rr in r])
         return np.column_stack([J[:, :, 0].min(axis=0), J[:, :, 1].max(axis=0)])
 
-    JR, range_fn = _control_ranges(ocv, window_range)
+    JR, range_fn = window_control_ranges(ocv, window_range)
     layers = LayerGrid.between(temperature_bounds_C[0], temperature_bounds_C[1], temperature_step_K)
     return LayeredProblem(
         # constant R: the same cost in every layer
@@ -123,7 +111,7 @@ def build_startstop_problem(
     W, U, S, explain = _common(bus, demand, controls_A, dt_s)
     ocv = T.ocv
     R = bus.battery.resistance_ohm
-    JR, range_fn = _control_ranges(ocv, lambda ulo, uhi: admissible_control_range(
+    JR, range_fn = window_control_ranges(ocv, lambda ulo, uhi: admissible_control_range(
         U, W, R, ulo, uhi, bus.egu.max_power_W, surplus_W))
     ny = startstop_layers(t_idle_min_s, dt_s)
     return LayeredProblem(

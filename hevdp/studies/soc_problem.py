@@ -92,8 +92,8 @@ def build_soc_problem(
     U = np.asarray(controls_A, dtype=float)
     S = soc_shifts(bus, U, W.shape[0], dt_s)
 
-    JR = admissible_control_range(U, W, b.resistance_ohm, float(ocv.min()), float(ocv.max()), e.max_power_W,
-                                  surplus_W)
+    JR, range_fn = window_control_ranges(ocv, lambda ulo, uhi: admissible_control_range(
+        U, W, b.resistance_ohm, ulo, uhi, e.max_power_W, surplus_W))
 
     def explain(k: int, soc_lo: float, soc_hi: float) -> str:
         why = explain_stage(bus, demand, k, dt_s, soc_lo, soc_hi, (float(U[0]), float(U[-1])), limit_keys,
@@ -104,8 +104,33 @@ def build_soc_problem(
 
     return OneStateProblem(
         model=model, controls=U, shift=S, exo=W, params=P, tables=T, x0=soc0, x_bounds=soc_bounds, x_final=soc_final,
-        x_final_tol=soc_final_tol, terminal_weight=terminal_weight, control_range=JR, explain=explain,
+        x_final_tol=soc_final_tol, terminal_weight=terminal_weight, control_range=JR, control_range_fn=range_fn,
+        explain=explain,
     )
+
+
+def ocv_window(ocv: np.ndarray, x_lo: np.ndarray, x_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest and largest open-circuit voltage of the table ``ocv`` (uniform in SOC over
+    [0, 1], interpolated linearly as the kernels do) over each SOC window [x_lo, x_hi]: the ends
+    for a table that rises with the SOC, else also the table's nodes inside the window."""
+    soc_tab = np.linspace(0.0, 1.0, ocv.size)
+    a, b = np.interp(x_lo, soc_tab, ocv), np.interp(x_hi, soc_tab, ocv)
+    if np.all(np.diff(ocv) >= 0):
+        return a, b
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    ia = np.clip(np.ceil(np.asarray(x_lo) * (ocv.size - 1)).astype(int), 0, ocv.size - 1)
+    ib = np.clip(np.floor(np.asarray(x_hi) * (ocv.size - 1)).astype(int), 0, ocv.size - 1)
+    for k in np.flatnonzero(ia <= ib):
+        inner = ocv[ia[k]:ib[k] + 1]
+        lo[k], hi[k] = min(lo[k], inner.min()), max(hi[k], inner.max())
+    return lo, hi
+
+
+def window_control_ranges(ocv: np.ndarray, range_at):
+    """From ``range_at(uoc_lo, uoc_hi) -> (N, 2)`` control ranges: the range over the whole OCV
+    table and the per-window function the engine calls for each IDP tube (``control_range_fn``:
+    the OCV interval of a SOC window, ``ocv_window``)."""
+    return range_at(float(ocv.min()), float(ocv.max())), lambda x_lo, x_hi: range_at(*ocv_window(ocv, x_lo, x_hi))
 
 
 def admissible_control_range(U: np.ndarray, W: np.ndarray, R: float, uoc_min: float, uoc_max: float,
