@@ -540,3 +540,27 @@ def test_ocv_window_holds_every_ocv_of_the_window():
         for a, b, ul, uh in zip(x_lo, x_hi, lo, hi):
             inside = np.interp(np.linspace(a, b, 997), soc_tab, table)
             assert ul <= inside.min() + 1e-12 and uh >= inside.max() - 1e-12
+
+
+def test_admissible_control_range_against_numpy():
+    """The bus model's per-stage current range (a numba loop from both ends) against a NumPy
+    transcription of its rule over every (stage, current), OCV ranges per stage or scalar."""
+    from hevdp.dp.core import empty_range
+    from hevdp.studies.soc_problem import admissible_control_range
+
+    rng = np.random.default_rng(7)
+    U = np.arange(-120.0, 480.5, 2.5)
+    W = np.column_stack([rng.uniform(-2e5, 4e5, 400), rng.uniform(-1e5, 4e5, 400)])
+    W[:5] = [[9e5, 9e5]] * 5                      # no current can serve these
+    lo = rng.uniform(280, 360, 400)
+    for a, b in ((lo, lo + rng.uniform(0, 60, 400)), (300.0, 400.0)):
+        got = admissible_control_range(U, W, 0.12, a, b, 1.6e5, 5e3)
+        aa, bb = np.broadcast_to(a, (400,))[:, None], np.broadcast_to(b, (400,))[:, None]
+        u = U[None, :]
+        pmin = np.where(u >= 0, aa, bb) * u - 0.12 * u * u
+        pmax = np.where(u >= 0, bb, aa) * u - 0.12 * u * u
+        ok = (pmin <= W[:, 1:2] + 5e3 + 1e-9) & (pmax >= W[:, 0:1] - 1.6e5 - 1e-9)
+        for k in range(400):
+            idx = np.flatnonzero(ok[k])
+            assert tuple(got[k]) == ((idx[0], idx[-1]) if idx.size else empty_range(U.size)), k
+        assert (got[:5, 0] > got[:5, 1]).all() and (got[5:, 0] <= got[5:, 1]).any()

@@ -142,17 +142,12 @@ def admissible_control_range(U: np.ndarray, W: np.ndarray, R: float, uoc_min: fl
     window). A stage without any candidate gets the empty range (``core.empty_range``): no
     SOC can serve it, and the engine reports the problem infeasible, with the model's reason,
     without running the backward pass (an undersized machine in a sizing bisection)."""
-    u = U[None, :]
-    uoc_min = np.reshape(uoc_min, (-1, 1)) if np.ndim(uoc_min) else uoc_min   # per stage or scalar
-    uoc_max = np.reshape(uoc_max, (-1, 1)) if np.ndim(uoc_max) else uoc_max
-    pb_min = np.where(u >= 0, uoc_min, uoc_max) * u - R * u * u   # smallest P_bat over the OCV range
-    pb_max = np.where(u >= 0, uoc_max, uoc_min) * u - R * u * u   # largest
-    ok = (pb_min <= W[:, 1:2] + surplus_W + 1e-9) & (pb_max >= W[:, 0:1] - p_egu_max - 1e-9)
-    JR = np.empty((W.shape[0], 2), dtype=np.int64)
-    anyok = ok.any(axis=1)
-    none_first, none_last = empty_range(U.size)
-    JR[:, 0] = np.where(anyok, ok.argmax(axis=1), none_first)
-    JR[:, 1] = np.where(anyok, U.size - 1 - ok[:, ::-1].argmax(axis=1), none_last)
+    N = W.shape[0]
+    JR = np.empty((N, 2), dtype=np.int64)
+    sd.admissible_current_indices(np.ascontiguousarray(U, dtype=float), np.ascontiguousarray(W, dtype=float),
+                                  float(R), np.broadcast_to(np.asarray(uoc_min, dtype=float), (N,)).copy(),
+                                  np.broadcast_to(np.asarray(uoc_max, dtype=float), (N,)).copy(), float(p_egu_max),
+                                  float(surplus_W), empty_range(U.size), JR)
     return JR
 
 
