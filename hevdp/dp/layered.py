@@ -268,8 +268,9 @@ def solve(problem: LayeredProblem, grids: StageGrids, screen_start: bool = False
     Jext, BL, BH, YL, YH, transitions, bad, bounds = backward_pass(problem, grids, ready)
     fail = -1
     if bad < 0:
+        JR = window_control_range(problem, grids)
         X, Y, ju, jv, Lc, fail = k.forward(problem.x0, problem.y0, model, P, T, grids.kernel_grid(),
-                                           _layers(problem), (YL, YH), (Jext, BL, BH), window_control_range(problem, grids))
+                                           _layers(problem), (YL, YH), (Jext, BL, BH), JR)
     if bad >= 0 or fail >= 0:
         if reach is None:
             reach = k.reach_forward(problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))
