@@ -349,6 +349,17 @@ def start_fails(problem, grids: StageGrids, reach: tuple, solve_fn: Callable) ->
     return False
 
 
+def screened_reach(problem, grids: StageGrids, reach_fn: Callable, solve_fn: Callable, start: str,
+                   final: str) -> tuple:
+    """The screen of one full-grid pass: the forward reach from x0 (``reach_fn()``), after
+    raising the whole problem's error (``diagnose``) when ``start_fails``. The engine keeps the
+    reach for its diagnosis if the whole pass fails."""
+    reach = reach_fn()
+    if start_fails(problem, grids, reach, solve_fn):
+        raise diagnose(problem, reach, reach[2], False, start, final)
+    return reach
+
+
 def solve_idp(
     problem,
     dx0: float,

@@ -22,6 +22,7 @@ boundary states per stage and layer; no control-index matrix (the forward pass r
 from __future__ import annotations
 
 import time
+from functools import partial
 from dataclasses import dataclass, field, replace
 from typing import Callable, ClassVar
 
@@ -29,7 +30,7 @@ import numpy as np
 
 from .blocks import backward_in_blocks
 from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage, kernels,
-                   prepared, start_fails, terminal_cost, trajectory_cost, window_control_range)
+                   prepared, screened_reach, terminal_cost, trajectory_cost, window_control_range)
 from .model import ModelSpec
 
 
@@ -213,11 +214,13 @@ def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None
                 f"(stage {st})")
 
 
-def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | None = None):
+def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | None = None,
+                  JR: np.ndarray | None = None):
     """(Jext (N+1, ny, n+1), BL, BH (N+1, ny), YL, YH (N+1), transitions, first empty stage or -1,
     bounds evaluated).
     YL/YH: admissible secondary range per stage, narrowed by the boundary lines in y.
-    ``ready``: ``core.prepared(problem, grids)`` when the caller has it already."""
+    ``ready``: ``core.prepared(problem, grids)``, ``JR``: ``core.window_control_range(problem,
+    grids)``, when the caller has them already."""
     k, data = ready or prepared(problem, grids)
     model, P, T = data
     S, U = model[0], model[1]
@@ -239,7 +242,7 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | Non
     BH = np.full((N + 1, L.n), -np.inf)
     _terminal(problem, grids, Jext, BL, BH)
     YL, YH = _y_ranges(problem)
-    JR = window_control_range(problem, grids)
+    JR = window_control_range(problem, grids) if JR is None else JR
     bad = empty_stage(JR)
     if bad >= 0:   # no admissible control at any state of some stage: infeasible, no stage run
         return Jext, BL, BH, YL, YH, 0, bad, 0
@@ -255,26 +258,21 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | Non
 
 def solve(problem: LayeredProblem, grids: StageGrids, screen_start: bool = False) -> Solution:
     """Backward recursion on ``grids`` and forward reconstruction from (x0, y0);
-    ``screen_start``: first ``core.start_fails``."""
+    ``screen_start``: first ``core.screened_reach``."""
     k, data = ready = prepared(problem, grids)
     model, P, T = data
-    start = f"x0 = {problem.x0}, y0 = {problem.y0}"
-    reach = None   # the forward reach from x0: the screen's, else computed on failure
-    if screen_start:
-        reach = k.reach_forward(problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))
-        if start_fails(problem, grids, reach, solve):
-            raise diagnose(problem, reach, reach[2], False, start, "the final state")
+    start, final = f"x0 = {problem.x0}, y0 = {problem.y0}", "the final state"
+    reach_fn = partial(k.reach_forward, problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))   # the forward reach from x0
+    reach = screened_reach(problem, grids, reach_fn, solve, start, final) if screen_start else None
     t0 = time.perf_counter()
-    Jext, BL, BH, YL, YH, transitions, bad, bounds = backward_pass(problem, grids, ready)
+    JR = window_control_range(problem, grids)
+    Jext, BL, BH, YL, YH, transitions, bad, bounds = backward_pass(problem, grids, ready, JR)
     fail = -1
     if bad < 0:
-        JR = window_control_range(problem, grids)
         X, Y, ju, jv, Lc, fail = k.forward(problem.x0, problem.y0, model, P, T, grids.kernel_grid(),
                                            _layers(problem), (YL, YH), (Jext, BL, BH), JR)
     if bad >= 0 or fail >= 0:
-        if reach is None:
-            reach = k.reach_forward(problem.x0, problem.y0, *data, *problem.x_bounds, _layers(problem))
-        raise diagnose(problem, reach, max(bad, fail), bad < 0, start, "the final state")
+        raise diagnose(problem, reach_fn() if reach is None else reach, max(bad, fail), bad < 0, start, final)
     runtime = time.perf_counter() - t0
     cost = trajectory_cost(problem, Lc, X[-1])
     U, V = model[1], model[2]

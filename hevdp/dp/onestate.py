@@ -17,6 +17,7 @@ section 4.1.2, ref. [113]); no control index matrix is stored.
 from __future__ import annotations
 
 import time
+from functools import partial
 from dataclasses import dataclass, field
 from typing import Callable, ClassVar
 
@@ -24,7 +25,7 @@ import numpy as np
 
 from .blocks import backward_in_blocks
 from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage, kernels,
-                   prepared, start_fails, terminal_cost, trajectory_cost, window_control_range)
+                   prepared, screened_reach, terminal_cost, trajectory_cost, window_control_range)
 from .model import ModelSpec
 
 
@@ -86,15 +87,12 @@ def backward_pass(problem: OneStateProblem, grids: StageGrids, ready: tuple | No
 
 def solve(problem: OneStateProblem, grids: StageGrids, screen_start: bool = False) -> Solution:
     """Backward recursion on ``grids`` and forward reconstruction from ``problem.x0``;
-    ``screen_start``: first ``core.start_fails``."""
+    ``screen_start``: first ``core.screened_reach``."""
     k, data = ready = prepared(problem, grids)
     model, P, T = data
     start, final = f"x0 = {problem.x0}", f"the final state {problem.x_final} ± {problem.x_final_tol}"
-    reach = None   # the forward reach from x0: the screen's, else computed on failure
-    if screen_start:
-        reach = k.reach_forward(problem.x0, *data, *problem.x_bounds)
-        if start_fails(problem, grids, reach, solve):
-            raise diagnose(problem, reach, reach[2], False, start, final)
+    reach_fn = partial(k.reach_forward, problem.x0, *data, *problem.x_bounds)   # the forward reach from x0
+    reach = screened_reach(problem, grids, reach_fn, solve, start, final) if screen_start else None
     t0 = time.perf_counter()
     JR = window_control_range(problem, grids)
     Jext, BL, BH, transitions, bad = backward_pass(problem, grids, ready, JR)
@@ -103,9 +101,7 @@ def solve(problem: OneStateProblem, grids: StageGrids, screen_start: bool = Fals
     if bad < 0:
         X, jidx, L, fail = k.forward(problem.x0, model, P, T, grid, (Jext, BL, BH), JR)
     if bad >= 0 or fail >= 0:
-        if reach is None:
-            reach = k.reach_forward(problem.x0, *data, *problem.x_bounds)
-        raise diagnose(problem, reach, max(bad, fail), bad < 0, start, final)
+        raise diagnose(problem, reach_fn() if reach is None else reach, max(bad, fail), bad < 0, start, final)
     runtime = time.perf_counter() - t0
     cost = trajectory_cost(problem, L, X[-1])
     pos = (problem.x0 - g0[0]) / d
