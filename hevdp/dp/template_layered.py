@@ -613,7 +613,7 @@ def _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT):
                         jl = c1 if c1 < jl else jl
                         jl = c2 if c2 < jl else jl
                         lb = cl + jl
-                        thr = Jk[mrow, i] + PRUNE_RTOL * (abs(cl) + abs(jl))
+                        thr = Jk[mrow, np.uint64(i)] + PRUNE_RTOL * (abs(cl) + abs(jl))
                         hit += np.int64(1) if lb <= thr else np.int64(0)
                     cnt += hi - lo + 1
                     FL[task, c, e, q] = 1 if hit > 0 else 0

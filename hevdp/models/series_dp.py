@@ -130,8 +130,10 @@ def cost_floor(ocv, r, pd, ua, ub, p, t):
     current of [ua, ub] nearest its peak U_oc / 2R, where the EGU power pd - P_b is smallest;
     the fuel-rate floor does not decrease with the EGU power; the current weight is smallest at
     the current nearest 0. For the layered engine's branch and bound (``thermal_cost_lb``,
-    ``gear_cost_lb``). Branch-free (inlined)."""
-    up = min(max(0.5 * ocv / r, ua), ub)
+    ``gear_cost_lb``). Branch-free (inlined); the peak as ocv times 0.5 / r, so that in a node
+    loop at one resistance the division is done once, not per node (a node's peak may move by
+    an ulp, which moves P_b by far less than the bound test's tolerance)."""
+    up = min(max(ocv * (0.5 / r), ua), ub)
     pb = ocv * up - r * up * up
     pg = max(pd - pb, 0.0)
     uz = min(max(0.0, ua), ub)
