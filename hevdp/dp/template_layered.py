@@ -891,11 +891,29 @@ def _boundaries(k, model, P, T, stage, layers, nxt, Jk, Jext_k, BLk, BHk, iters)
 
 
 @njit(cache=True)
+def _value_of_best(k, x, y, model, P, T, stage, layers, nxt):
+    """``_best_at``'s value at (x, y) of stage k, for a parallel loop (its ctx tuple holds P and
+    T, which a prange body cannot capture: template_common.py)."""
+    g0k, d, n, ja, jb = stage
+    val, _, _ = _best_at(k, x, y, (model, P, T, d, n, layers, nxt, ja, jb))
+    return val
+
+
+@njit(cache=True, parallel=True)
+def _values_at_y(k, xs, y, model, P, T, stage, layers, nxt, out):
+    """out[i] = ``_best_at``'s value at (xs[i], y) of stage k, in parallel over i (for
+    ``_y_edge``; out an argument of its own: see ``_block_table``)."""
+    for i in prange(xs.shape[0]):
+        out[i] = _value_of_best(k, xs[i], y, model, P, T, stage, layers, nxt)
+
+
+@njit(cache=True)
 def _y_edge(k, m_in, m_out, model, P, T, stage, layers, nxt, cur, iters):
     """Boundary line in y: layer m_in is feasible, its neighbour m_out is empty. Bisects the
     secondary boundary y_b between them (at the cheapest node of layer m_in), writes layer m_out
     as virtual values extending, per node, the line from J(x, y_m_in) to J(x, y_b), and
-    returns y_b (the new admissible y limit of stage k)."""
+    returns y_b (the new admissible y limit of stage k). The values at y_b (a scan of every
+    control per node) are found in parallel over the nodes (``_values_at_y``)."""
     g0k, d, n, ja, jb = stage
     Y0, dy, ny = layers
     Jext_k, BLk, BHk = cur
@@ -917,14 +935,31 @@ def _y_edge(k, m_in, m_out, model, P, T, stage, layers, nxt, cur, iters):
     scale = dy / span
     last = 0.0
     have = False
+    # the value at (x_i, y_b) of every feasible node of layer m_in inside its boundary lines
+    # (else NaN), the nodes listed first so that the threads share them evenly
+    inside = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        if Jext_k[m_in, i] < INF and g0k + i * d >= BLk[m_in] - EPS_INDEX * d \
+                and g0k + i * d <= BHk[m_in] + EPS_INDEX * d:
+            inside[m] = i
+            m += 1
+    xs = np.empty(m)
+    for q in range(m):
+        xs[q] = g0k + inside[q] * d
+    vals = np.empty(m)
+    _values_at_y(k, xs, yb, model, P, T, stage, layers, nxt, vals)
+    at_yb = np.full(n, np.nan)
+    for q in range(m):
+        at_yb[inside[q]] = vals[q]
     for i in range(n + 1):
         Jext_k[m_out, i] = INF
     for i in range(n + 1):
         ji = Jext_k[m_in, i]
         if not (ji < INF):
             continue
-        if i < n and g0k + i * d >= BLk[m_in] - EPS_INDEX * d and g0k + i * d <= BHk[m_in] + EPS_INDEX * d:
-            jb_, _, _ = _best_at(k, g0k + i * d, yb, ctx)
+        if i < n and at_yb[i] == at_yb[i]:   # (not NaN: inside the boundary lines)
+            jb_ = at_yb[i]
             if jb_ < INF:
                 last = (jb_ - ji) * scale
                 have = True
