@@ -92,12 +92,13 @@ def short_problem(prob, stages: int = 10):
     from hevdp.dp import StageGrids, solve
     from hevdp.errors import InfeasibleError
 
-    p = dataclasses.replace(prob, shift=prob.shift[:stages], exo=prob.exo[:stages])
+    free = prob.head(stages)   # every per-stage field cut, the control range function too
+    p = dataclasses.replace(free, x_final=prob.x_final, terminal_weight=prob.terminal_weight)
     lo, hi = p.x_bounds
     try:
         solve(p, StageGrids.full(lo, hi, 1e-3, stages))
     except InfeasibleError:
-        p = dataclasses.replace(p, x_final=None)
+        p = free
     return p
 
 
@@ -278,7 +279,7 @@ def worker_startup(args) -> dict:
     prob = build_problem(args.cycle)
     import dataclasses
 
-    p = dataclasses.replace(prob, shift=prob.shift[:10], exo=prob.exo[:10])
+    p = dataclasses.replace(prob.head(10), x_final=prob.x_final, terminal_weight=prob.terminal_weight)
     t2 = time.perf_counter()
     lo, hi = p.x_bounds
     sol = solve(p, StageGrids.full(lo, hi, 1e-3, p.n_stages))
