@@ -483,6 +483,30 @@ def test_shared_cost_kernel_equals_generic_kernel_on_constant_resistance(bus, br
     assert layered.solve(p, grids).cost == layered.solve(promise(p, cost_independent_of_y=False), grids).cost
 
 
+@pytest.mark.parametrize("threads", [1, 2])
+def test_shared_cost_branch_and_bound_changes_nothing(bus, braunschweig, threads):
+    """The branch and bound of the shared-cost kernel (``_stage_yshared_bb``: the stage cost and
+    its bound evaluated once for all layers) on the constant-resistance thermal problem at
+    0.5 A: bit for bit the shared-cost kernel without it and the general kernel, the same
+    optimum, bounds evaluated, fewer transitions; with two threads and with one."""
+    demand = slice_demand(braunschweig[1], 300, 400)
+    p = build_thermal_problem(bus, demand, control_grid(-120.0, 480.0, 0.5), np.array([0.0, 5e3, 10e3]), 2.0,
+                              0.0, 0.85, 0.85, 2e-5, (20.0, 30.0), 1.0, 25.0, (24.0, 26.0), 1.0)
+    assert p.model.cost_independent_of_y and p.uses_lower_bound
+    grids = StageGrids.full(0.0, 1.0, 0.004, 100)
+    old = numba.get_num_threads()
+    numba.set_num_threads(min(threads, old))
+    try:
+        fast, slow, _, _ = assert_bound_changes_nothing(p, grids, 101)
+        general = layered.backward_pass(
+            replace(promise(p, y_next_independent_of_x=False, cost_independent_of_y=False), cost_lower_bound=False),
+            grids)
+    finally:
+        numba.set_num_threads(old)
+    assert_same_backward(fast, general, 101)
+    assert fast[5] < 0.5 * slow[5]
+
+
 def test_cost_independent_of_y_is_checked(bus, braunschweig):
     demand = slice_demand(braunschweig[1], 0, 60)
     p = _thermal(bus, demand, 2.0, 34700.0)       # R(theta): the cost depends on the temperature

@@ -247,7 +247,7 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | Non
     if bad >= 0:   # no admissible control at any state of some stage: infeasible, no stage run
         return Jext, BL, BH, YL, YH, 0, bad, 0
     grid = grids.kernel_grid()
-    # the branch and bound is part of _stage_yfix (the shared-cost and general kernels have none)
+    # the branch and bound is part of _stage_yfix and _stage_yshared (the general kernel has none)
     opts = (not problem.discrete, problem.uses_resets, m.y_next_independent_of_x, m.cost_independent_of_y,
             problem.uses_lower_bound)
     store = (Jext, BL, BH)

@@ -94,8 +94,8 @@ class ModelSpec:
     features, cost, n_features: required (see the module docstring for the signatures).
     next, control_range, cost_lower_bound, reset_class: optional, layered engine only; None
     takes the default (``same_layer``, ``every_control``, no branch and bound, no resets).
-    Giving ``cost_lower_bound`` turns the branch and bound on (with y_next_independent_of_x,
-    without cost_independent_of_y); giving ``reset_class`` turns the reset phase on.
+    Giving ``cost_lower_bound`` turns the branch and bound on (with y_next_independent_of_x);
+    giving ``reset_class`` turns the reset phase on.
     Promises (layered engine; spot-checked, a broken one raises ValueError):
     y_next_independent_of_x: ``next`` does not depend on x (the kernel then computes it once
     per layer and control pair); cost_independent_of_y: with it, ``cost`` does not depend on y
@@ -136,8 +136,7 @@ class ModelSpec:
     @property
     def prunes(self) -> bool:
         """Whether the layered engine runs its branch and bound for this model."""
-        return (self.cost_lower_bound is not None and self.y_next_independent_of_x
-                and not self.cost_independent_of_y)
+        return self.cost_lower_bound is not None and self.y_next_independent_of_x
 
     def functions(self, layered: bool) -> ModelFunctions:
         """The kernel template's placeholders bound to this model's functions (and defaults)."""

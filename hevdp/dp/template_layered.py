@@ -622,12 +622,13 @@ def _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT):
 
 
 @njit(cache=True, parallel=True)
-def _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv):
+def _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv, step):
     """``_stage_yfix`` for a model whose stage cost does not depend on y either (the thermal
     model with a constant resistance): the cost of each (node, u, v) is evaluated once and
     reused for every layer, so a transition costs little more than its cost-to-go read.
     Parallel over (block of nodes, v); Jv[c] holds the minimum over u for v index c, and the
-    minimum over v is taken at the end. Same values as ``_stage_general`` (test)."""
+    minimum over v is taken at the end. Same values as ``_stage_general`` (test). step: every
+    step-th control only (PROBE: the probe of ``_stage_yshared_bb``, else 1)."""
     S, U, V, W, nf = model
     g0k, d, n, ja, jb = stage
     Y0, dy, ny = layers
@@ -652,7 +653,7 @@ def _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv):
         ones = np.ones((1, nsub), dtype=np.int64)
         cnt = 0
         jmin, jmax = _subblock_controls(k, F, U, P, T, Y0, v, w, (ja, jb), (i0, i1), JL, JH)
-        for j in range(jmin, jmax + 1):
+        for j in range(jmin, jmax + 1, step):
             s = S[k, j]
             u = U[j]
             mf, frac = _split((g0k + s - g0n) / d)
@@ -699,6 +700,200 @@ def _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv):
                 m = x if x < m else m
             Jk[mrow, i] = m
     return counts.sum()
+
+
+@njit(cache=True, parallel=True)
+def _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT):
+    """The branch and bound of ``_stage_yshared`` (a shared-cost model with MODEL_COST_LB), after
+    its probe (``_stage_yshared`` with step PROBE: Jk and Jv[c] hold the probe's values) and
+    ``_block_table``. Per task (block of nodes, v index c) and block e of CB controls: each
+    node's lower bound through the block, as in ``_block_flags`` but with the stage cost's bound
+    evaluated once for every layer (it does not depend on y: MODEL_COST_LB at Y0 over the
+    union of the layers' admitted controls, a bound of each layer's own); a sub-block of a layer
+    where some node's bound does not exceed the probe's value in Jk is flagged, and the flagged
+    ones are evaluated with the stage cost computed once per node and control for all the
+    layers flagged. Jv[c] = that minimum merged with the probe's; Jk = the minimum over c. The
+    same cost-to-go as ``_stage_yshared`` bit for bit (test). BT = (BTI, BTR, BTF) of
+    ``_block_table``. Returns (transitions, bounds)."""
+    S, U, V, W, nf = model
+    g0k, d, n, ja, jb = stage
+    Y0, dy, ny = layers
+    Jn, g0n, BLn, BHn, yl, yh = nxt
+    BTI, BTR, BTF = BT
+    nblocks = (n + BLOCK - 1) // BLOCK
+    nv = V.shape[0]
+    ntasks = nblocks * nv
+    counts = np.zeros(ntasks, dtype=np.int64)
+    bcounts = np.zeros(ntasks, dtype=np.int64)
+    w = W[k]
+    ylo, yhi, tol = _tolerances(yl, yh, dy, d)
+    for task in prange(ntasks):
+        b = task // nv
+        c = task - b * nv
+        v = V[c]
+        i0 = b * BLOCK
+        i1 = min(n, i0 + BLOCK)
+        nsub = (i1 - i0 + SUB - 1) // SUB
+        best = np.full((ny, i1 - i0), INF)
+        cost = np.empty(i1 - i0)
+        clb = np.empty(i1 - i0)
+        JL = np.empty(nsub, dtype=np.int64)
+        JH = np.empty(nsub, dtype=np.int64)
+        FLc = np.zeros((ny, nsub), dtype=np.int64)   # block e's flags per layer and sub-block
+        cnt = 0
+        bcnt = 0
+        jmin, jmax = _subblock_controls(k, F, U, P, T, Y0, v, w, (ja, jb), (i0, i1), JL, JH)
+        for e in range((jmin - ja) // CB, (jmax - ja) // CB + 1):
+            # the union over the layers of the block's admitted controls (_block_table)
+            jlo_u = jmax + 1
+            jhi_u = jmin - 1
+            for mrow in range(ny):
+                jl_ = max(BTI[mrow, c, e, 0], jmin)
+                jh_ = min(BTI[mrow, c, e, 1], jmax)
+                if BTR[mrow, c, e, 1] >= 0 and jl_ <= jh_:
+                    jlo_u = min(jlo_u, jl_)
+                    jhi_u = max(jhi_u, jh_)
+            if jhi_u < jlo_u:
+                continue      # no admitted pair in any layer: _stage_yshared skips them all
+            # the stage cost's lower bound per node, over the union clipped to its sub-block
+            for q in range(nsub):
+                q0 = i0 + q * SUB
+                q1 = min(i1, q0 + SUB) - 1
+                j0q = max(jlo_u, JL[q])
+                j1q = min(jhi_u, JH[q])
+                if j1q < j0q:
+                    continue
+                ul = U[j0q]
+                uh = U[j1q]
+                for i in range(q0, q1 + 1):
+                    clb[np.uint64(i - i0)] = MODEL_COST_LB(k, F, np.uint64(i), Y0, ul, uh, v, w, P, T)
+            anyf = 0
+            for mrow in range(ny):
+                for q in range(nsub):
+                    FLc[mrow, q] = 0
+                code = BTR[mrow, c, e, 1]
+                jlo = max(BTI[mrow, c, e, 0], jmin)
+                jhi = min(BTI[mrow, c, e, 1], jmax)
+                ulo = max(BTI[mrow, c, e, 2], i0)
+                uhi = min(BTI[mrow, c, e, 3], i1 - 1)
+                if code < 0 or jhi < jlo or uhi < ulo:
+                    continue
+                r0 = BTR[mrow, c, e, 0]
+                mixed = code == 2
+                pair = code == 1
+                fy_lo = BTF[mrow, c, e, 0]
+                fy_hi = BTF[mrow, c, e, 1]
+                ma, fa = _split((g0k + S[k, jlo] - g0n) / d)
+                mb, fb = _split((g0k + S[k, jhi] - g0n) / d)
+                mlo = min(ma, mb)
+                mhi = max(ma, mb)
+                rlo = max(ulo, -mlo)
+                rhi = min(uhi, n - 1 - mhi)
+                if mixed or mhi - mlo > 1:
+                    rlo = uhi + 1
+                    rhi = uhi
+                cross = mhi > mlo
+                ua_ = np.uint64(0) if fa == 0.0 else np.uint64(1)
+                ub_ = np.uint64(0) if fb == 0.0 else np.uint64(1)
+                ra = np.uint64(r0)
+                rb = ra + (np.uint64(1) if pair else np.uint64(0))
+                for q in range(nsub):
+                    q0 = i0 + q * SUB
+                    q1 = min(i1, q0 + SUB) - 1
+                    j0q = max(jlo, JL[q])
+                    j1q = min(jhi, JH[q])
+                    if j1q < j0q or q1 < ulo or q0 > uhi:
+                        continue
+                    lo = max(q0, rlo)
+                    hi = min(q1, rhi)
+                    edge = (max(q0, ulo) < lo) | (min(q1, uhi) > hi)
+                    if edge:
+                        FLc[mrow, q] = 1
+                        anyf = 1
+                        continue
+                    hit = 0
+                    for i in range(lo, hi + 1):
+                        cl = clb[np.uint64(i - i0)]
+                        qa = np.uint64(ma + i)
+                        qb = np.uint64(mb + i)
+                        qn = np.uint64(mhi + i)
+                        m1 = _row_min(Jn, ra, qa, fa, ua_, qb, fb, ub_, qn, cross)
+                        m2 = _row_min(Jn, rb, qa, fa, ua_, qb, fb, ub_, qn, cross)
+                        c1 = m1 + fy_lo * (m2 - m1)
+                        c1 = m1 if fy_lo == 0.0 else c1
+                        c2 = m1 + fy_hi * (m2 - m1)
+                        c2 = m1 if fy_hi == 0.0 else c2
+                        jl = INF
+                        jl = c1 if c1 < jl else jl
+                        jl = c2 if c2 < jl else jl
+                        lb = cl + jl
+                        thr = Jk[mrow, np.uint64(i)] + PRUNE_RTOL * (abs(cl) + abs(jl))
+                        hit += np.int64(1) if lb <= thr else np.int64(0)
+                    bcnt += hi - lo + 1
+                    f = 1 if hit > 0 else 0
+                    FLc[mrow, q] = f
+                    anyf |= f
+            if anyf == 0:
+                continue
+            # the flagged sub-blocks, the stage cost once per node and control
+            for j in range(max(jlo_u, ja + e * CB), min(jhi_u, ja + e * CB + CB - 1) + 1):
+                s = S[k, j]
+                u = U[j]
+                mf, frac = _split((g0k + s - g0n) / d)
+                ia = max(i0, -mf)
+                ib = min(i1 - 1, n - 1 - mf)
+                if ib < ia:
+                    continue
+                ca = ib + 1
+                cb = ia - 1
+                for mrow in range(ny):
+                    lo_m, hi_m = _active_nodes(JL, JH, FLc, mrow, j, i0, ia, ib)
+                    if lo_m <= hi_m:
+                        ca = min(ca, lo_m)
+                        cb = max(cb, hi_m)
+                if cb < ca:
+                    continue
+                for i in range(ca, cb + 1):
+                    cost[np.uint64(i - i0)] = MODEL_COST(k, F, np.uint64(i), Y0, u, v, w, P, T)
+                up = np.uint64(0) if frac == 0.0 else np.uint64(1)
+                for mrow in range(ny):
+                    lo_m, hi_m = _active_nodes(JL, JH, FLc, mrow, j, i0, ia, ib)
+                    if hi_m < lo_m:
+                        continue
+                    y = Y0 + mrow * dy
+                    yn = MODEL_NEXT(k, F, np.uint64(i0), y, u, v, w, P, T)
+                    r, r2, fy, xl, xh = _layer_pair(yn, Y0, dy, ny, ylo, yhi, BLn, BHn, tol)
+                    if not (xl <= xh):
+                        continue
+                    lo = max(lo_m, int(np.ceil((xl - g0k - s) / d)))
+                    hi = min(hi_m, int(np.floor((xh - g0k - s) / d)))
+                    if hi < lo:
+                        continue
+                    cnt += hi - lo + 1
+                    for i in range(lo, hi + 1):
+                        q = np.uint64(mf + i)
+                        a = Jn[r, q]
+                        a = a + frac * (Jn[r, q + up] - a)
+                        bb = Jn[r2, q]
+                        bb = bb + frac * (Jn[r2, q + up] - bb)
+                        rr = np.uint64(i - i0)
+                        val = cost[rr] + (a + fy * (bb - a))
+                        b0 = best[mrow, rr]
+                        best[mrow, rr] = val if val < b0 else b0
+        for mrow in range(ny):
+            for rr in range(i1 - i0):
+                b0 = Jv[c, mrow, i0 + rr]
+                Jv[c, mrow, i0 + rr] = best[mrow, rr] if best[mrow, rr] < b0 else b0
+        counts[task] = cnt
+        bcounts[task] = bcnt
+    for mrow in range(ny):
+        for i in range(n):
+            m = INF
+            for c in range(nv):
+                x = Jv[c, mrow, i]
+                m = x if x < m else m
+            Jk[mrow, i] = m
+    return counts.sum(), bcounts.sum()
 
 
 @njit(cache=True, parallel=True)
@@ -1008,9 +1203,10 @@ def backward(model, P, T, grid, layers, yrange, store, iters, JR, opts, k_lo, k_
     opts = (y_edges, resets, yfix, yshared, prune): y_edges: boundary lines in y (a continuous
     y); resets: MODEL_CLASS marks reset transitions (``_reset_phase``, ``_stage_resets``); yfix: the model's next
     y does not depend on x (``_stage_yfix``); yshared: nor does its stage cost depend on y
-    (``_stage_yshared``); prune: with yfix (and not yshared), MODEL_COST_LB bounds the stage
-    cost: branch and bound (probe, ``_block_flags``, the flagged blocks). Returns (transitions
-    evaluated, bounds evaluated, first empty stage or -1)."""
+    (``_stage_yshared``); prune: with yfix, MODEL_COST_LB bounds the stage cost: branch and
+    bound (probe, ``_block_flags``, the flagged blocks; with yshared the probe of
+    ``_stage_yshared``, then ``_stage_yshared_bb``). Returns (transitions evaluated, bounds
+    evaluated, first empty stage or -1)."""
     S, U, V, W, nf = model
     G0, d, n = grid
     Y0, dy, ny = layers
@@ -1040,7 +1236,12 @@ def backward(model, P, T, grid, layers, yrange, store, iters, JR, opts, k_lo, k_
             total += _reset_phase(k, model, P, T, F, stage, layers, nxt, A, JB)
             total += _stage_resets(k, model, P, T, F, stage, layers, nxt, Jk, A, JB)
         elif yshared and yfix:
-            total += _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv)
+            total += _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv, PROBE if prune else 1)
+            if prune:
+                _block_table(k, model, P, T, F, stage, layers, nxt, BTI, BTR, BTF)
+                tr, nb = _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT)
+                total += tr
+                bounds += nb
         elif yfix:
             total += _stage_yfix(k, model, P, T, F, stage, layers, nxt, Jk, PROBE if prune else 1, FL, False)
             if prune:
