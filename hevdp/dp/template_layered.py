@@ -714,7 +714,10 @@ def _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT):
     ones are evaluated with the stage cost computed once per node and control for all the
     layers flagged. Jv[c] = that minimum merged with the probe's; Jk = the minimum over c. The
     same cost-to-go as ``_stage_yshared`` bit for bit (test). BT = (BTI, BTR, BTF) of
-    ``_block_table``. Returns (transitions, bounds)."""
+    ``_block_table``. Returns (transitions, bounds). The bound code repeats ``_block_flags``'s:
+    with it moved into inlined helpers shared by both, this kernel's node loops lost their
+    vectorisation (no gathers left in the assembly) and its pass-1 time went 6.8 -> 9.9 s
+    (``_block_flags`` was unchanged; docs/dev/bounds-2026-12-17.md)."""
     S, U, V, W, nf = model
     g0k, d, n, ja, jb = stage
     Y0, dy, ny = layers
