@@ -72,6 +72,18 @@ def _dc_power_of_motors(bus: SeriesBus, n_rpm, torque_Nm):
     return bus.motor.count * dc, over
 
 
+def _shares(fmax: np.ndarray, num: int) -> np.ndarray:
+    """Row r: ``np.linspace(0.0, fmax[r], num)``, for all rows at once and to the bit (a
+    vector ``stop`` would make NumPy take its zero-step branch for every row if one row has
+    a zero step)."""
+    step = fmax / (num - 1)
+    ramp = np.arange(num, dtype=float)
+    f = np.where((step == 0)[:, None], (ramp / (num - 1))[None, :] * fmax[:, None], ramp[None, :] * step[:, None])
+    f += 0.0
+    f[:, -1] = fmax
+    return f
+
+
 def traction_demand(bus: SeriesBus, kin: StageKinematics, gear_ratio: float | None = None,
                     voltage_ratio=1.0) -> TractionDemand:
     """``voltage_ratio``: U_DC / U_nom per stage (or scalar) for the motors' voltage-dependent
@@ -94,33 +106,37 @@ def traction_demand(bus: SeriesBus, kin: StageKinematics, gear_ratio: float | No
     trac = pw > 0
     dc, over = _dc_power_of_motors(bus, n[trac], torque[trac])
     lo[trac] = hi[trac] = dc
-    idx = np.flatnonzero(trac)
-    for q, k in enumerate(idx):
+    too_fast = trac & (n > m.max_speed_rpm)
+    too_much = trac & ~too_fast & (torque > env + 1e-9)
+    pe_over = np.zeros(N, dtype=bool)
+    pe_over[trac] = over
+    pe_over &= ~too_fast & ~too_much
+    for k in np.flatnonzero(too_fast | too_much | pe_over):   # the messages of the few infeasible stages
         t_s = k * kin.dt_s
-        if n[k] > m.max_speed_rpm:
-            infeasible[k] = True
+        infeasible[k] = True
+        if too_fast[k]:
             reason[k] = f"motor speed {n[k]:.0f} rpm exceeds n_max {m.max_speed_rpm:.0f} rpm (t = {t_s:g} s; vehicle.motor.max_speed_rpm)"
-        elif torque[k] > env[k] + 1e-9:
-            infeasible[k] = True
+        elif too_much[k]:
             reason[k] = (f"demanded motor torque {torque[k]:.1f} Nm per motor at {n[k]:.0f} rpm exceeds the "
                          f"S2 envelope {env[k]:.1f} Nm (t = {t_s:g} s, wheel power {pw[k] / 1e3:.1f} kW; vehicle.motor.max_torque_Nm)")
-        elif over[q]:
-            infeasible[k] = True
+        else:
             reason[k] = f"power electronics limit {bus.pe.max_power_W / 1e3:.0f} kW per motor exceeded (t = {t_s:g} s; vehicle.power_electronics.max_power_kW)"
     for k in np.flatnonzero(kin.speed_mps * 3.6 > bus.body.max_speed_kmh + 1e-9):
         infeasible[k] = True
         reason[k] = (f"cycle speed {kin.speed_mps[k] * 3.6:.1f} km/h exceeds the bus's maximum speed "
                      f"{bus.body.max_speed_kmh:g} km/h (t = {k * kin.dt_s:g} s; vehicle.body.max_speed_kmh)")
     brk = np.flatnonzero(pw < 0)
-    for k in brk:
-        fmax = min(1.0, env[k] / max(-torque[k], 1e-12)) if n[k] <= m.max_speed_rpm else 0.0
-        f = np.linspace(0.0, fmax, N_BRAKE_SPLIT)
-        dcf, overf = _dc_power_of_motors(bus, np.full_like(f, n[k]), f * torque[k])
-        dcf[0] = 0.0            # motors de-energised: the brakes take everything
-        dcf[overf] = np.inf     # beyond the power electronics' limit
-        split[k] = f
-        split_dc[k] = dcf
-        lo[k] = min(0.0, float(np.min(dcf)))
+    if brk.size:   # every braking stage at once: N_BRAKE_SPLIT shares each
+        nb, tb = n[brk], torque[brk]
+        fmax = np.where(nb <= m.max_speed_rpm, np.minimum(1.0, env[brk] / np.maximum(-tb, 1e-12)), 0.0)
+        f = _shares(fmax, N_BRAKE_SPLIT)
+        dcf, overf = _dc_power_of_motors(bus, np.broadcast_to(nb[:, None], f.shape), f * tb[:, None])
+        dcf[:, 0] = 0.0          # motors de-energised: the brakes take everything
+        dcf[overf] = np.inf      # beyond the power electronics' limit
+        split[brk] = f
+        split_dc[brk] = dcf
+        low = np.min(dcf, axis=1)
+        lo[brk] = np.where(low < 0.0, low, 0.0)
     return TractionDemand(pw, n, torque, lo, hi, split, split_dc, infeasible, reason)
 
 
