@@ -162,39 +162,44 @@ def expand(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_names
     return cases
 
 
-_VERIFIED: dict[tuple, bool] = {}  # (file, mtime, size, fingerprint) -> verified readable
+# (file, mtime, size, fingerprint) -> None when the file is not a whole parquet file written
+# for that fingerprint, else its metadata's extra and, for a summary row, the row as a frame
+_VERIFIED: dict[tuple, "tuple[dict, pd.DataFrame | None] | None"] = {}
 
 
-def _verified(path: Path, fp: str) -> bool:
-    """Whether ``path`` is a whole, readable parquet file written for fingerprint ``fp``
-    (memoised on the file's mtime and size: collect() runs after every finished case)."""
+def _verified(path: Path, fp: str, keep_rows: bool = False) -> "tuple[dict, pd.DataFrame | None] | None":
+    """Whether ``path`` is a whole, readable parquet file written for fingerprint ``fp``:
+    (its metadata's extra, its rows as a frame when ``keep_rows``), else None. Memoised on
+    the file's mtime and size: collect() runs after every finished case and reads each file
+    once (the summary rows kept, they are small; a trajectory only checked)."""
     try:
         st = path.stat()
     except OSError:
-        return False
+        return None
     key = (str(path), st.st_mtime_ns, st.st_size, fp)
     if key not in _VERIFIED:
         try:
-            ok = read_metadata(path).get("extra", {}).get("fingerprint") == fp
-            ok = ok and pq.read_table(path).num_rows >= 0
+            extra = read_metadata(path).get("extra", {})
+            table = pq.read_table(path) if extra.get("fingerprint") == fp else None
+            got = None if table is None else (extra, table.to_pandas() if keep_rows else None)
         except Exception:  # a damaged, truncated or foreign file is redone
-            ok = False
-        _VERIFIED[key] = ok
+            got = None
+        _VERIFIED[key] = got
     return _VERIFIED[key]
+
+
+def _row_path(out: Path, case: Case) -> Path:
+    return Path(out) / "rows" / f"case={case.case_id}.parquet"
 
 
 def _done(out: Path, case: Case) -> bool:
     """A finished case: its row and (when it has one) its trajectory are readable whole and
     carry the case's fingerprint. Anything missing, damaged or stale redoes the case."""
-    row = out / "rows" / f"case={case.case_id}.parquet"
-    if not _verified(row, case.fingerprint):
+    row = _verified(_row_path(out, case), case.fingerprint, keep_rows=True)
+    if row is None:
         return False
-    try:
-        has_traj = read_metadata(row).get("extra", {}).get("trajectory", True)
-    except Exception:
-        return False
-    part = out / "cases" / f"case={case.case_id}" / "part.parquet"
-    return not has_traj or _verified(part, case.fingerprint)
+    part = Path(out) / "cases" / f"case={case.case_id}" / "part.parquet"
+    return not row[0].get("trajectory", True) or _verified(part, case.fingerprint) is not None
 
 
 # Summary columns that are physical results whenever a row is feasible (other NaNs of a row can
@@ -345,7 +350,7 @@ def collect(out: Path, cases: list[Case], ls: LoadedScenario) -> pd.DataFrame:
     frames = []
     for c in _all_cases(ls, cases):
         if _done(out, c):  # rows of an older configuration of the case stay out
-            frames.append(pq.read_table(out / "rows" / f"case={c.case_id}.parquet").to_pandas())
+            frames.append(_verified(_row_path(out, c), c.fingerprint, keep_rows=True)[1])
     df = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
     if frames:
         write_parquet(df, out / "summary.parquet", ls.to_yaml())
