@@ -463,7 +463,8 @@ def test_load_kernels_caches_module_and_writes_file(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(moddir))
     monkeypatch.setenv("HEVDP_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(codegen, "_LOADED", {})
-    fns = codegen.ModelFunctions("toy_fresh_model", tuple((ph, name) for ph, _, name in toy.MODEL.functions(False).names))
+    fns = codegen.ModelFunctions("toy_fresh_model", tuple((ph, name) if mod == toy.__name__ else (ph, mod, name)
+                                                          for ph, mod, name in toy.MODEL.functions(False).names))
     m1 = codegen.load_kernels("template_onestate", fns)
     try:
         files = list((tmp_path / "cache" / "kernels").glob("hevdp_kernel_template_onestate_*.py"))

@@ -26,8 +26,8 @@ def test_no_function_in_the_engine_takes_more_than_12_positional_arguments():
 # on the generated module of either template) and the engine modules' ``solve`` and
 # ``backward_pass`` (``hevdp.dp.solve`` / ``backward_pass`` pick the problem's engine and call
 # its own), and ``head``, a method of every problem (``core.BaseProblem``, the layered problem's
-# own).
-SAME_INTERFACE = {"backward", "forward", "reach_forward", "solve", "backward_pass", "head"}
+# own). ``backward_family`` is an entry point of the one-state template only (a family's pass).
+SAME_INTERFACE = {"backward", "forward", "reach_forward", "solve", "backward_pass", "head", "backward_family"}
 
 
 def test_no_helper_is_defined_twice_in_the_engine():

@@ -12,6 +12,8 @@ Entry points:
 * ``solve(problem, grids)``: one backward pass and the forward reconstruction on ``grids``;
 * ``solve_idp(problem, dx0, iterations, reduction)``: iterative DP (thesis 4.1.2);
 * ``run(problem, dx, method)``: IDP or one full-grid pass (what the studies call);
+* ``first_pass_family(problems, dx)``: the full-grid pass of problems that differ only in a
+  model parameter, in one backward recursion (``onestate.solve_family``), for ``run(first=)``;
 * ``StageGrids``, ``LayerGrid``, ``Solution``, ``IDPResult``: grids and results.
 """
 
@@ -24,7 +26,7 @@ from .onestate import OneStateProblem
 from .prototype import StepProblem
 
 __all__ = ["IDPResult", "LayerGrid", "LayeredProblem", "ModelSpec", "OneStateProblem", "Solution", "StageGrids",
-           "StepProblem", "backward_pass", "run", "solve", "solve_idp"]
+           "StepProblem", "backward_pass", "first_pass_family", "run", "solve", "solve_idp"]
 
 
 def _engine(problem):
@@ -50,3 +52,17 @@ def backward_pass(problem, grids: StageGrids) -> tuple:
     """The backward recursion alone (the engine's arrays; see ``onestate.backward_pass`` and
     ``layered.backward_pass``)."""
     return _engine(problem).backward_pass(problem, grids)
+
+
+def first_pass_family(problems, dx: float) -> "list[Solution] | None":
+    """The full-grid pass (spacing ``dx`` over ``x_bounds``: the first pass of ``run``) of
+    every problem of a family in one backward recursion, when their engine can (the one-state
+    engine's ``solve_family``: problems that differ only in their model's family parameter,
+    such as the current weight beta of a cost study); hand each member's pass to
+    ``run(..., first=)``. Bit for bit the passes ``run`` would compute. None when they are no
+    such family or the shared pass does not succeed: solve them one by one."""
+    family = getattr(_engine(problems[0]), "solve_family", None) if problems else None
+    if family is None:
+        return None
+    lo, hi = problems[0].x_bounds
+    return family(problems, StageGrids.full(lo, hi, dx, problems[0].n_stages))

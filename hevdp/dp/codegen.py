@@ -41,8 +41,8 @@ from filelock import FileLock
 from ..errors import InputError
 
 _TEMPLATE_DIR = Path(__file__).resolve().parent
-ENTRY_POINTS = ("backward", "forward", "reach_forward")   # called from Python: first call locked
-COMPILED_APART = ("backward",)   # entry points a child process compiles (fresh parallel code is slow)
+ENTRY_POINTS = ("backward", "backward_family", "forward", "reach_forward")   # called from Python: first call locked
+COMPILED_APART = ("backward", "backward_family")   # entry points a child process compiles (fresh parallel code is slow)
 _LOADED: dict[str, ModuleType] = {}
 
 

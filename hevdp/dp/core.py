@@ -281,6 +281,16 @@ def kernel_array(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
+def same_value(a, b) -> bool:
+    """Equal values; arrays (also inside tuples) element by element, NaN equal to NaN."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape
+                and np.array_equal(a, b, equal_nan=a.dtype.kind == "f"))
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        return type(a) is type(b) and len(a) == len(b) and all(same_value(x, y) for x, y in zip(a, b))
+    return a == b or (a != a and b != b)
+
+
 def check_shift(problem, S: np.ndarray) -> None:
     N, nu = problem.n_stages, problem.controls.shape[0]
     if S.shape != (N, nu):
@@ -367,12 +377,14 @@ def solve_idp(
     reduction: float = 0.5,
     on_iteration: Callable[[int, Solution], None] | None = None,
     solve_fn: Callable | None = None,
+    first: Solution | None = None,
 ) -> IDPResult:
     """Iterative DP (thesis 4.1.2): a full grid of spacing ``dx0``, then ``iterations - 1``
     passes on a tube around the last trajectory whose width shrinks by ``reduction`` while
     the number of nodes stays the same (so the spacing shrinks by ``reduction`` too). The tube
     is on the shift state x (layers stay fixed). ``solve_fn(problem, grids)``: the one-pass
-    solver (default: ``hevdp.dp.solve``, the problem's engine)."""
+    solver (default: ``hevdp.dp.solve``, the problem's engine). ``first``: the full-grid pass,
+    when it is solved already (``first_pass_family``)."""
     if solve_fn is None:
         from . import solve as solve_fn
     lo, hi = problem.x_bounds
@@ -383,7 +395,7 @@ def solve_idp(
         if it > 0:
             width *= reduction
             grids = StageGrids.tube(sols[-1].x, width, grids.n, lo, hi)
-        sol = solve_fn(problem, grids)
+        sol = first if it == 0 and first is not None else solve_fn(problem, grids)
         sols.append(sol)
         if on_iteration is not None:
             on_iteration(it, sol)
@@ -392,19 +404,20 @@ def solve_idp(
 
 def run(problem, dx: float, method: str = "idp", iterations: int = 5, reduction: float = 0.5,
         on_iteration: Callable[[int, Solution], None] | None = None,
-        memory_hint: str | None = None) -> IDPResult:
+        memory_hint: str | None = None, first: Solution | None = None) -> IDPResult:
     """Solve ``problem`` by IDP (``method="idp"``: ``iterations`` passes, the first on the full
     grid of spacing ``dx`` over ``problem.x_bounds``) or by one DP pass on that grid
     (``"dp"``, which first tries whether the problem fails in its first stages, ``start_fails``:
     a search over sizes solves many problems that do). Refuses a problem whose arrays cannot fit
-    in memory before any work (``memory_hint``: what to change, for the message)."""
+    in memory before any work (``memory_hint``: what to change, for the message). ``first``:
+    the full-grid pass when it is solved already (``first_pass_family``; IDP only)."""
     from . import solve
     from .memory import GENERIC_HINT, check_problem
 
     lo, hi = problem.x_bounds
     check_problem(problem, StageGrids.nodes(lo, hi, dx), memory_hint or GENERIC_HINT)
     if method == "idp":
-        return solve_idp(problem, dx, iterations, reduction, on_iteration)
+        return solve_idp(problem, dx, iterations, reduction, on_iteration, first=first)
     if method != "dp":
         raise ValueError(f"method must be 'idp' or 'dp', got {method!r}")
     sol = solve(problem, StageGrids.full(lo, hi, dx, problem.n_stages), screen_start=True)

@@ -30,7 +30,7 @@ import numpy as np
 
 from .blocks import backward_in_blocks
 from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage, kernels,
-                   prepared, screened_reach, terminal_cost, trajectory_cost, window_control_range)
+                   prepared, same_value, screened_reach, terminal_cost, trajectory_cost, window_control_range)
 from .model import ModelSpec
 
 
@@ -149,10 +149,6 @@ def _terminal(problem: LayeredProblem, grids: StageGrids, Jext, BL, BH) -> None:
     BL[N, far], BH[N, far] = np.inf, -np.inf
 
 
-def _same(a: float, b: float) -> bool:
-    return a == b or (np.isnan(a) and np.isnan(b))
-
-
 def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None:
     """Spot check of ``y_next_independent_of_x`` (the model's next y at both ends of the x range),
     ``cost_independent_of_y`` (the stage cost at the lowest and highest layer) and
@@ -176,7 +172,7 @@ def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None
         if problem.model.cost_independent_of_y:
             c0 = k.MODEL_COST(st, F, 0, float(yv[0]), u, v, W[st], P, T)
             c1 = k.MODEL_COST(st, F, 0, float(yv[-1]), u, v, W[st], P, T)
-            if not _same(c0, c1):
+            if not same_value(c0, c1):
                 raise ValueError(
                     f"the problem says its stage cost does not depend on y (cost_independent_of_y), but the "
                     f"model gives {c0!r} at y = {yv[0]} and {c1!r} at y = {yv[-1]} (stage {st})")
@@ -198,7 +194,7 @@ def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None
                 if c in (1, 2):
                     a = k.MODEL_NEXT(st, F, i, y, u, v, W[st], P, T)
                     b = k.MODEL_NEXT_OF_CLASS(st, c, y, v, W[st], P, T)
-                    if not _same(a, b):
+                    if not same_value(a, b):
                         raise ValueError(
                             f"the model says its next secondary state depends on x and u only through the "
                             f"transition class (next_of_class), but next gives {a!r} and next_of_class {b!r} "
@@ -207,7 +203,7 @@ def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None
             continue
         a = k.MODEL_NEXT(st, F, 0, y, u, v, W[st], P, T)
         b = k.MODEL_NEXT(st, F, 1, y, u, v, W[st], P, T)
-        if not _same(a, b):
+        if not same_value(a, b):
             raise ValueError(
                 f"the problem says its next secondary state does not depend on x "
                 f"(y_next_independent_of_x), but the model gives {a!r} at x = {lo} and {b!r} at x = {hi} "

@@ -10,6 +10,14 @@ One-state models (``OneStateProblem``)::
 
     features(x, p, t, out)                 per-state features of x into out[:n_features]
     cost(k, F, i, u, w, p, t) -> float     stage cost from the state of column i of F; +inf: infeasible
+    cost_shared(k, F, i, u, w, p, t) -> float   optional, with cost_finish and family_parameter:
+    cost_finish(s, u, q, p) -> float            the cost split for a family of problems that differ
+                                                only in the parameter p.<family_parameter> = q:
+                                                cost == cost_finish(cost_shared(...), u, q, p)
+                                                bit for bit, +inf exactly where cost_shared is, and
+                                                cost_shared not reading the parameter (the engine
+                                                then solves a family's full-grid pass at once,
+                                                ``onestate.solve_family``)
 
 Layered models (``LayeredProblem``; y the secondary state, v the second control)::
 
@@ -76,6 +84,12 @@ def layer_dependent(k, F, i, u, v, w, p, t):
     return 2
 
 
+@njit(cache=True, inline="always")
+def shared_is_cost(s, u, q, p):
+    """Default cost_finish: the shared part is the whole cost (no family parameter)."""
+    return s
+
+
 def _where(fn) -> tuple[str, str]:
     """(module, name) of a top-level numba function."""
     py = getattr(fn, "py_func", None)
@@ -103,6 +117,9 @@ class ModelSpec:
     ``reset_class``: ``next`` depends on x and u only through the transition's class and equals
     ``next_of_class`` of that class (the reset kernels look the next layer up once per layer
     and v instead of once per transition; spot-checked as the promises).
+    family_parameter, cost_shared, cost_finish: optional together, one-state engine only: the
+    cost split of a family (module docstring); ``onestate.solve_family`` checks the split
+    against ``cost`` on sample transitions before it uses it.
     """
 
     features: Callable
@@ -115,11 +132,15 @@ class ModelSpec:
     next_of_class: Callable | None = None
     y_next_independent_of_x: bool = False
     cost_independent_of_y: bool = False
+    family_parameter: str | None = None
+    cost_shared: Callable | None = None
+    cost_finish: Callable | None = None
 
     def __post_init__(self):
         if int(self.n_features) < 1:
             raise ValueError("n_features must be at least 1 (a model without features fills a dummy one)")
-        for name in ("features", "cost", "next", "control_range", "cost_lower_bound", "reset_class", "next_of_class"):
+        for name in ("features", "cost", "next", "control_range", "cost_lower_bound", "reset_class", "next_of_class",
+                     "cost_shared", "cost_finish"):
             fn = getattr(self, name)
             if fn is not None:
                 _where(fn)
@@ -128,6 +149,9 @@ class ModelSpec:
         if (self.next_of_class is None) != (self.reset_class is None):
             raise ValueError("reset_class and next_of_class go together: the reset kernels take the next y "
                              "of each transition class from next_of_class")
+        if len({self.family_parameter is None, self.cost_shared is None, self.cost_finish is None}) > 1:
+            raise ValueError("family_parameter, cost_shared and cost_finish go together: the family kernel "
+                             "evaluates cost_shared once for all members and cost_finish per member")
 
     @property
     def resets(self) -> bool:
@@ -141,6 +165,9 @@ class ModelSpec:
     def functions(self, layered: bool) -> ModelFunctions:
         """The kernel template's placeholders bound to this model's functions (and defaults)."""
         roles = [("__MODEL_FEATURES__", self.features), ("__MODEL_COST__", self.cost)]
+        if not layered:
+            roles += [("__MODEL_COST_SHARED__", self.cost_shared or self.cost),
+                      ("__MODEL_COST_FINISH__", self.cost_finish or shared_is_cost)]
         if layered:
             roles += [("__MODEL_NEXT__", self.next or same_layer),
                       ("__MODEL_CLASS__", self.reset_class or layer_dependent),

@@ -18,14 +18,18 @@ from __future__ import annotations
 
 import time
 from functools import partial
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Callable, ClassVar
 
 import numpy as np
 
+from ..errors import InfeasibleError
+from ..limits import SizeError, require_memory
 from .blocks import backward_in_blocks
-from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage, kernels,
-                   prepared, screened_reach, terminal_cost, trajectory_cost, window_control_range)
+from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage, kernel_data,
+                   kernel_model, kernels, prepared, same_value, screened_reach, terminal_cost,
+                   trajectory_cost, window_control_range)
+from .memory import GENERIC_HINT, onestate_bytes
 from .model import ModelSpec
 
 
@@ -89,27 +93,135 @@ def solve(problem: OneStateProblem, grids: StageGrids, screen_start: bool = Fals
     """Backward recursion on ``grids`` and forward reconstruction from ``problem.x0``;
     ``screen_start``: first ``core.screened_reach``."""
     k, data = ready = prepared(problem, grids)
-    model, P, T = data
     start, final = f"x0 = {problem.x0}", f"the final state {problem.x_final} ± {problem.x_final_tol}"
     reach_fn = partial(k.reach_forward, problem.x0, *data, *problem.x_bounds)   # the forward reach from x0
     reach = screened_reach(problem, grids, reach_fn, solve, start, final) if screen_start else None
     t0 = time.perf_counter()
     JR = window_control_range(problem, grids)
     Jext, BL, BH, transitions, bad = backward_pass(problem, grids, ready, JR)
-    g0, d, n = grid = grids.kernel_grid()
-    fail = -1
-    if bad < 0:
-        X, jidx, L, fail = k.forward(problem.x0, model, P, T, grid, (Jext, BL, BH), JR)
-    if bad >= 0 or fail >= 0:
+    sol, fail = _reconstruct(problem, grids, k, data, (Jext, BL, BH), JR, transitions) if bad < 0 else (None, -1)
+    if sol is None:
         raise diagnose(problem, reach_fn() if reach is None else reach, max(bad, fail), bad < 0, start, final)
-    runtime = time.perf_counter() - t0
+    return replace(sol, runtime_s=time.perf_counter() - t0)
+
+
+def _reconstruct(problem: OneStateProblem, grids: StageGrids, k, data, store, JR, transitions: int):
+    """The forward reconstruction from x0 on a backward pass's ``store`` (Jext, BL, BH): (the
+    Solution, its runtime_s 0, and -1) or (None, the stage where it failed)."""
+    model, P, T = data
+    Jext = store[0]
+    g0, d, n = grid = grids.kernel_grid()
+    X, jidx, L, fail = k.forward(problem.x0, model, P, T, grid, store, JR)
+    if fail >= 0:
+        return None, fail
     cost = trajectory_cost(problem, L, X[-1])
     pos = (problem.x0 - g0[0]) / d
     m = int(np.clip(np.floor(pos), 0, n - 1))
     j0 = float(Jext[0, m] + (pos - m) * (Jext[0, m + 1] - Jext[0, m])) if (pos - m) > 0 else float(Jext[0, m])
     return Solution(
         x=X, control_index=jidx, control=model[1][jidx], stage_cost=L, cost=cost,
-        transitions=int(transitions), runtime_s=runtime, grids=grids,
-        cost_to_go_x0=j0, bounds_lo=BL, bounds_hi=BH,
-    )
+        transitions=int(transitions), runtime_s=0.0, grids=grids,
+        cost_to_go_x0=j0, bounds_lo=store[1], bounds_hi=store[2],
+    ), -1
 
+
+# --- families ---------------------------------------------------------------------------------
+
+def family_of(problems) -> bool:
+    """Whether ``problems`` form a family that ``solve_family`` solves in one backward pass: two
+    or more one-state problems of one model with a cost split (``ModelSpec.family_parameter``),
+    NamedTuple params that differ in that field only, and everything else (controls,
+    increments, exogenous inputs, tables, x0, bounds, final band, control ranges) equal. The
+    first member's ``control_range_fn`` and ``explain`` serve all (the ranges are supersets of
+    the admissible controls, which the family parameter does not change)."""
+    if len(problems) < 2 or not all(isinstance(p, OneStateProblem) for p in problems):
+        return False
+    p0 = problems[0]
+    name = p0.model.family_parameter
+    if name is None or not hasattr(p0.params, "_fields") or name not in p0.params._fields:
+        return False
+    base = p0.params._replace(**{name: 0.0})
+    for p in problems[1:]:
+        if p.model != p0.model or type(p.params) is not type(p0.params) or not same_value(p.params._replace(**{name: 0.0}), base):
+            return False
+        if not all(same_value(getattr(p0, f.name), getattr(p, f.name)) for f in fields(OneStateProblem)
+                   if f.compare and f.name not in ("params", "model")):
+            return False
+    return True
+
+
+def _check_family(problems, k, data, Q: np.ndarray, samples: int = 16) -> None:
+    """Spot check of the model's cost split: at a few (stage, control) and both ends of the
+    state range, each member's ``cost`` equals ``cost_finish(cost_shared(...), u, q)`` bit for
+    bit (the family kernel would otherwise give wrong costs-to-go without any sign)."""
+    (S, U, W, nf), P, T = data
+    lo, hi = problems[0].x_bounds
+    F = np.empty((nf, 2))
+    col = np.empty(nf)
+    for i, x in enumerate((lo, hi)):
+        k.MODEL_FEATURES(float(x), P, T, col)
+        F[:, i] = col
+    rng = np.random.default_rng(0)
+    for _ in range(samples):
+        st, u = int(rng.integers(problems[0].n_stages)), float(U[rng.integers(U.size)])
+        for i in range(2):
+            s = k.MODEL_COST_SHARED(st, F, i, u, W[st], P, T)
+            for p, q in zip(problems, Q):
+                c = k.MODEL_COST(st, F, i, u, W[st], kernel_data(p.params), T)
+                f = k.MODEL_COST_FINISH(s, u, float(q), P)
+                if not same_value(float(c), float(f)):
+                    raise ValueError(
+                        f"the model's cost split (cost_shared, cost_finish) does not give its cost: {f!r} "
+                        f"instead of {c!r} at {problems[0].model.family_parameter} = {q}, stage {st}, u = {u}, "
+                        f"x = {(lo, hi)[i]}")
+
+
+def solve_family(problems, grids: StageGrids) -> list[Solution] | None:
+    """One DP pass on ``grids`` for every member of a family (``family_of``): one backward
+    recursion with the shared part of each stage cost evaluated once for all members
+    (``backward_family`` of the template), then each member's forward reconstruction. Each
+    member's solution is bit for bit the one ``solve`` gives it (the same operations on the
+    same numbers, tests/test_family.py); its ``runtime_s`` is the shared pass's time divided
+    among the members plus its own reconstruction. None when the problems are no family, the
+    family's cost-to-go would not fit in memory, or the pass fails or the members' feasible
+    sets come apart at a numerical corner: the caller then solves them one by one (which also
+    reports a failure as ``solve`` does)."""
+    if not family_of(problems):
+        return None
+    V, N, p0 = len(problems), problems[0].n_stages, problems[0]
+    try:
+        require_memory(V * onestate_bytes(N, grids.n), f"a family of {V} DP passes", GENERIC_HINT)
+    except SizeError:
+        return None
+    k, data = prepared(p0, grids)
+    model, P, T = data
+    check_shift(p0, model[0])
+    Q = np.array([float(getattr(p.params, p0.model.family_parameter)) for p in problems])
+    _check_family(problems, k, data, Q)
+    t0 = time.perf_counter()
+    JR = window_control_range(p0, grids)
+    if empty_stage(JR) >= 0:
+        return None
+    Jext = np.full((N + 1, V, grids.n + 1), np.inf)
+    BL = np.full(N + 1, np.nan)
+    BH = np.full(N + 1, np.nan)
+    try:
+        for v, p in enumerate(problems):
+            Jext[N, v], BL[N], BH[N] = terminal_cost(p, grids)
+    except InfeasibleError:   # the final band misses the grid: solve says so
+        return None
+    grid = grids.kernel_grid()
+    transitions, apart, bad = backward_in_blocks(
+        N, lambda lo, hi: k.backward_family(model, P, T, Q, grid, (Jext, BL, BH), BISECT_ITERS, JR, lo, hi))
+    if apart or bad >= 0:
+        return None
+    shared = (time.perf_counter() - t0) / V
+    out = []
+    for v, p in enumerate(problems):
+        t1 = time.perf_counter()
+        store = (np.ascontiguousarray(Jext[:, v, :]), BL, BH)
+        sol, _ = _reconstruct(p, grids, k, kernel_model(p), store, JR, transitions)
+        if sol is None:
+            return None
+        out.append(replace(sol, runtime_s=shared + time.perf_counter() - t1))
+    return out

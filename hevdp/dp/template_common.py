@@ -150,9 +150,6 @@ def _boundary_lines(k, y, g0k, d, n, ilo, ihi, Jrow, Jext_row, ctx, iters):
     their cost-to-go, and the row with virtual nodes that make plain linear interpolation
     exact between the outermost feasible nodes and the boundary states. Returns (lower, upper
     boundary state)."""
-    for i in range(n):
-        Jext_row[i] = Jrow[i]
-    Jext_row[n] = INF
     xlo = g0k + ilo * d
     xhi = g0k + ihi * d
     blo = xlo
@@ -171,6 +168,18 @@ def _boundary_lines(k, y, g0k, d, n, ilo, ihi, Jrow, Jext_row, ctx, iters):
     if not (Jbhi < INF):
         bhi = xhi
         Jbhi = Jrow[ihi]
+    _virtual_nodes(n, d, ilo, ihi, xlo, xhi, blo, Jblo, bhi, Jbhi, Jrow, Jext_row)
+    return blo, bhi
+
+
+@njit(cache=True)
+def _virtual_nodes(n, d, ilo, ihi, xlo, xhi, blo, Jblo, bhi, Jbhi, Jrow, Jext_row):
+    """The row Jrow (feasible nodes ilo..ihi at xlo..xhi) into Jext_row with the virtual nodes
+    next to them that put the values Jblo, Jbhi at the boundary states blo, bhi
+    (``_boundary_lines``)."""
+    for i in range(n):
+        Jext_row[i] = Jrow[i]
+    Jext_row[n] = INF
     # Beyond a boundary that coincides with its node, the flat copy is only ever read with
     # weight ~0 (the next-state range test excludes the rest); it avoids 0 * inf = NaN.
     if ilo > 0:
@@ -185,7 +194,6 @@ def _boundary_lines(k, y, g0k, d, n, ilo, ihi, Jrow, Jext_row, ctx, iters):
             Jext_row[ihi + 1] = Jrow[ihi]
     else:
         Jext_row[n] = Jrow[n - 1]  # padding read with weight 0 at the last node
-    return blo, bhi
 
 
 @njit(cache=True)

@@ -13,6 +13,10 @@
 #                                            features are column i of F, and control value u;
 #                                            +inf when the transition is infeasible.
 #   w = exogenous inputs of stage k (row of W), p = scalar parameters, t = model tables.
+#   MODEL_COST_SHARED(k, F, i, u, w, p, t) -> float; and MODEL_COST_FINISH(s, u, q, p) -> float:
+#                                            the cost split for families (``backward_family``):
+#                                            MODEL_COST with the family parameter q equals
+#                                            MODEL_COST_FINISH(MODEL_COST_SHARED(...), u, q, p).
 # Dynamics: x_{k+1} = x_k + S[k, j] for control j (S is precomputed by the model).
 #
 # Infeasibility marker: +inf, never NaN in results. No fastmath (it assumes no inf/nan).
@@ -160,6 +164,165 @@ def backward(model, P, T, grid, store, bisect_iters, JR, k_lo, k_hi):
             continue
         BL[k], BH[k] = _boundary_lines(k, 0.0, g0k, d, n, ilo, ihi, Jk, Jext[k], ctx, bisect_iters)
     return total, -1
+
+
+# --- families: problems that differ only in one parameter of the model, solved together -------
+
+# Nodes per parallel task of the family kernel: its per-member buffers and cost-to-go reads
+# stay in L1 for 8 members (eight betas of a Braunschweig pass: 2.0-2.4 s at 128, 2.5-2.6 s at
+# 256, 2.2-2.8 s at 64; docs/dev/family-2026-12-17.md)
+FAMILY_BLOCK = 128
+
+@njit(cache=True)
+def _scan_family(k, x, ctx, Jn, q):
+    """``_scan_shift``'s value (first False) for one member of a family: the stage cost as
+    MODEL_COST_FINISH of MODEL_COST_SHARED at the member's parameter value q, the member's
+    cost-to-go row Jn of stage k + 1 (ctx's own row is ignored)."""
+    model, P, T, nxt, d, nn, ja, jb = ctx
+    S, U, W, nf = model
+    _, g0n, bl, bh = nxt
+    F = _features_at(x, nf, P, T)
+    best = INF
+    w = W[k]
+    for j in range(ja, jb + 1):
+        xn = x + S[k, j]
+        if xn < bl or xn > bh:
+            continue
+        cost = MODEL_COST_FINISH(MODEL_COST_SHARED(k, F, 0, U[j], w, P, T), U[j], q, P)
+        m, frac = _split((xn - g0n) / d)
+        if m < 0:
+            m, frac = 0, 0.0
+        if m > nn - 1:
+            m, frac = nn - 1, 0.0
+        c = cost + _lerp(Jn, m, frac)
+        if c < best:
+            best = c
+    return best
+
+
+@njit(cache=True, parallel=True)
+def _stage_family(k, model, P, T, F, stage, nxt, Q, Jk, ja, jb):
+    """``_stage`` for every member of a family at once: per control and block of nodes the
+    shared part of the stage cost once (vectorised, the model's table gathers), then per member
+    its cost and its cost-to-go (contiguous reads). nxt = (Jn (V, n + 1), g0n, bl, bh); Jk
+    (V, n). Returns the transitions of one member."""
+    S, U, W, nf = model
+    g0k, d, n = stage
+    Jn, g0n, bl, bh = nxt
+    V = Q.shape[0]
+    nblocks = (n + FAMILY_BLOCK - 1) // FAMILY_BLOCK
+    counts = np.zeros(nblocks, dtype=np.int64)
+    w = W[k]
+    for b in prange(nblocks):
+        i0 = b * FAMILY_BLOCK
+        i1 = min(n, i0 + FAMILY_BLOCK)
+        best = np.full((V, i1 - i0), INF)
+        shared = np.empty(i1 - i0)
+        cnt = 0
+        for j in range(ja, jb + 1):
+            mf, frac, ia, ib = _band_nodes(bl, bh, S[k, j], g0k, g0n, d, n, i0, i1, EPS_INDEX)
+            if ib < ia:
+                continue
+            cnt += ib - ia + 1
+            u = U[j]
+            up = np.uint64(0) if frac == 0.0 else np.uint64(1)   # as in _stage
+            for i in range(ia, ib + 1):
+                shared[np.uint64(i - i0)] = MODEL_COST_SHARED(k, F, np.uint64(i), u, w, P, T)
+            for v in range(V):
+                q = Q[v]
+                for i in range(ia, ib + 1):
+                    r = np.uint64(i - i0)
+                    qn = np.uint64(mf + i)
+                    a = Jn[v, qn]
+                    c = MODEL_COST_FINISH(shared[r], u, q, P) + (a + frac * (Jn[v, qn + up] - a))
+                    b0 = best[v, r]
+                    best[v, r] = c if c < b0 else b0
+        for v in range(V):
+            for r in range(i1 - i0):
+                Jk[v, i0 + r] = best[v, r]
+        counts[b] = cnt
+    return counts.sum()
+
+
+@njit(cache=True)
+def _edges_family(k, g0k, d, n, ilo, ihi, Jk, Jext_k, ctx, Jn, Q, iters):
+    """``_boundary_lines`` for every member: the boundary states bisected once (feasibility
+    does not depend on the family parameter), their values and virtual nodes per member.
+    Returns (lower, upper boundary state, True when the members' numerical corners differ)."""
+    xlo = g0k + ilo * d
+    xhi = g0k + ihi * d
+    blo = _bisect(k, xlo - d, xlo, 0.0, False, ctx, iters) if ilo > 0 else xlo
+    bhi = _bisect(k, xhi + d, xhi, 0.0, False, ctx, iters) if ihi < n - 1 else xhi
+    lo_ok0 = True
+    hi_ok0 = True
+    for v in range(Q.shape[0]):
+        Jblo = _scan_family(k, blo, ctx, Jn[v], Q[v]) if ilo > 0 else Jk[v, ilo]
+        Jbhi = _scan_family(k, bhi, ctx, Jn[v], Q[v]) if ihi < n - 1 else Jk[v, ihi]
+        lo_ok = Jblo < INF
+        hi_ok = Jbhi < INF
+        if v == 0:
+            lo_ok0 = lo_ok
+            hi_ok0 = hi_ok
+        elif lo_ok != lo_ok0 or hi_ok != hi_ok0:
+            return blo, bhi, True
+        _virtual_nodes(n, d, ilo, ihi, xlo, xhi, blo if lo_ok else xlo, Jblo if lo_ok else Jk[v, ilo],
+                       bhi if hi_ok else xhi, Jbhi if hi_ok else Jk[v, ihi], Jk[v], Jext_k[v])
+    return (blo if lo_ok0 else xlo), (bhi if hi_ok0 else xhi), False
+
+
+@njit(cache=True)
+def backward_family(model, P, T, Q, grid, store, bisect_iters, JR, k_lo, k_hi):
+    """``backward`` for a family: problems that differ only in the model's family parameter,
+    with values Q[v] (P: the parameters of any member). The shared part of each transition's
+    stage cost is evaluated once for all members. A transition's feasibility does not depend
+    on the parameter, so neither do the feasible nodes and boundary states (BL, BH): the
+    members share them. store = (Jext (N + 1, V, n + 1), BL, BH).
+
+    Returns (transitions of one member, 1 when the members' feasible sets came apart (a
+    numerical corner; the driver then solves them one by one) else 0, first stage that
+    failed or -1)."""
+    S, U, W, nf = model
+    G0, d, n = grid
+    Jext, BL, BH = store
+    V = Q.shape[0]
+    F = np.empty((nf, n))
+    Jk = np.empty((V, n))
+    total = 0
+    for k in range(k_hi - 1, k_lo - 1, -1):
+        g0k = G0[k]
+        _features_grid(g0k, d, n, nf, P, T, F)
+        Jn = Jext[k + 1]
+        nxt = (Jn, G0[k + 1], BL[k + 1], BH[k + 1])
+        total += _stage_family(k, model, P, T, F, (g0k, d, n), nxt, Q, Jk, JR[k, 0], JR[k, 1])
+        ctx = (model, P, T, (Jn[0], G0[k + 1], BL[k + 1], BH[k + 1]), d, n, JR[k, 0], JR[k, 1])
+        ilo, ihi = _feasible_nodes(Jk[0], n)
+        for v in range(1, V):
+            lo_v, hi_v = _feasible_nodes(Jk[v], n)
+            if lo_v != ilo or hi_v != ihi:
+                return total, 1, k
+        if ilo < 0:
+            samples = SUBCELL_SAMPLES
+            found, blo, bhi = _subcell_interval(k, 0.0, g0k, d / samples, 1, (n - 1) * samples - 1,
+                                                (n - 1) * samples, ctx, bisect_iters)
+            if not found:
+                return total, 0, k
+            failed = 0
+            for v in range(V):
+                Jblo = _scan_family(k, blo, ctx, Jn[v], Q[v])
+                Jbhi = _scan_family(k, bhi, ctx, Jn[v], Q[v])
+                if not (Jblo < INF and Jbhi < INF):
+                    failed += 1
+                else:
+                    _cell_line(g0k, d, n, blo, Jblo, bhi, Jbhi, Jext[k, v])
+            if failed:
+                return total, 0 if failed == V else 1, k
+            BL[k] = blo
+            BH[k] = bhi
+            continue
+        BL[k], BH[k], apart = _edges_family(k, g0k, d, n, ilo, ihi, Jk, Jext[k], ctx, Jn, Q, bisect_iters)
+        if apart:
+            return total, 1, k
+    return total, 0, -1
 
 
 @njit(cache=True)

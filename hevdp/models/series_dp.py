@@ -25,7 +25,6 @@ braking resistor) so that "EGU off" is reachable on a current grid (0 in section
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
@@ -142,12 +141,29 @@ def cost_floor(ocv, r, pd, ua, ub, p, t):
 
 @njit(cache=True, inline="always")
 def soc_cost(k, F, i, u, w, p, t):
-    # branch-free so that the engine's inner loop over states vectorises
+    """Eq. 6.4 over one stage: fuel plus the current weight (l); +inf where infeasible."""
+    return soc_cost_finish(soc_cost_shared(k, F, i, u, w, p, t), u, p.beta, p)
+
+
+@njit(cache=True, inline="always")
+def soc_cost_shared(k, F, i, u, w, p, t):
+    """The part of ``soc_cost`` the current weight p.beta does not change: the fuel rate
+    (l/s); +inf where the transition is infeasible (the battery's current limits, no surplus
+    battery power, P_EGU,max). Branch-free so that the engine's inner loop over states
+    vectorises."""
     pb = F[0, i] * u - p.r * u * u
     pg = max(w[0] - pb, 0.0)
-    c = (_fuel_rate(pg, p, t) + p.beta * u * u * 1e-5) * p.dt
     ok = (u >= F[1, i]) & (u <= F[2, i]) & (pb <= w[1] + p.surplus) & (pg <= p.egu_max)
-    return c if ok else np.inf
+    fr = _fuel_rate(pg, p, t)
+    return fr if ok else np.inf
+
+
+@njit(cache=True, inline="always")
+def soc_cost_finish(s, u, beta, p):
+    """``soc_cost`` from its shared part s at the current weight beta: (fuel rate +
+    beta I^2 / 1e5) dt, eq. 6.4 (+inf where s is). The family kernel evaluates the shared
+    part once for every beta of a cost study (``ModelSpec.family_parameter``)."""
+    return (s + beta * u * u * 1e-5) * p.dt
 
 
 @njit(cache=True, inline="always")
@@ -342,8 +358,9 @@ def admissible_current_indices(U, W, r, uoc_min, uoc_max, p_egu_max, surplus, no
 
 # --- the models ------------------------------------------------------------------------------
 
-SOC = ModelSpec(features=soc_features, cost=soc_cost, n_features=N_FEATURES)
-SOC_VMIN = replace(SOC, cost=soc_cost_vmin)   # with a terminal-voltage floor per stage (6.3.1)
+SOC = ModelSpec(features=soc_features, cost=soc_cost, n_features=N_FEATURES,
+                family_parameter="beta", cost_shared=soc_cost_shared, cost_finish=soc_cost_finish)
+SOC_VMIN = ModelSpec(features=soc_features, cost=soc_cost_vmin, n_features=N_FEATURES)   # with a terminal-voltage floor per stage (6.3.1)
 THERMAL = ModelSpec(
     features=soc_features, cost=thermal_cost, n_features=N_FEATURES, next=thermal_next,
     control_range=thermal_current_range, cost_lower_bound=thermal_cost_lb,
