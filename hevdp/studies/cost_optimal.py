@@ -4,7 +4,9 @@ calendric aging), brake wear and life-cycle costs (eq. 6.5, 6.6).
 
 The DP runs depend only on (cycle, capacity, beta); prices, operating hours and life spans
 only re-evaluate the stored rows (``life_cycle``), so a price study costs nothing once the
-sweep is done.
+sweep is done. The betas of one (cycle, capacity) run together in a worker: beta changes the
+stage cost but not what is feasible, so their IDPs' full-grid passes share one backward
+recursion (``cost_cases``); the results are those of each case alone.
 """
 
 from __future__ import annotations
@@ -22,8 +24,8 @@ from ..io.text import write_text_atomic
 from ..models import aging
 from ..models.costs import battery_energy_kWh, life_cycle_costs
 from .common import case_setup, cycle_power_characteristics
-from .fuel_optimal import solve_case
-from .sweep import Case, failures_error, run_sweep
+from .fuel_optimal import solve_case, solve_family_cases
+from .sweep import Case, CaseGroups, failures_error, run_sweep
 
 
 def cyclic_models(c: CostStudyConfig):
@@ -35,6 +37,29 @@ def cost_case(case: Case, base_dir: Path):
     """One (cycle, capacity, beta) DP run and its aging figures (runs in a worker)."""
     sc = case.scenario
     bus, cc = case_setup(sc, base_dir)
+    try:
+        res = solve_case(sc, bus, cc)
+    except InfeasibleError as exc:
+        res = exc
+    return _case_result(sc, bus, cc, res)
+
+
+def cost_cases(cases: list[Case], base_dir: Path) -> list:
+    """The cases of one (cycle, capacity) with their betas (``cost_group``): the full-grid
+    passes of their IDPs in one backward recursion (``fuel_optimal.solve_family_cases``: beta
+    changes the stage cost, not what is feasible), bit for bit what ``cost_case`` gives each."""
+    setups = [(c.scenario, *case_setup(c.scenario, base_dir)) for c in cases]
+    results = solve_family_cases(setups)
+    return [_case_result(sc, bus, cc, res) for (sc, bus, cc), res in zip(setups, results)]
+
+
+def cost_group(case: Case) -> str:
+    """The cases that share their first DP pass: the same assignments but for beta."""
+    return repr(sorted((k, str(v)) for k, v in case.assignments.items() if k != "objective.beta"))
+
+
+def _case_result(sc, bus, cc, res):
+    """A case's summary row and trajectory from its DP result (or its InfeasibleError)."""
     duration = float(cc.cycle.time_s[-1] - cc.cycle.time_s[0])
     row = {
         "cycle": cc.name, "capacity_Ah": sc.vehicle.battery.capacity_Ah, "beta": sc.objective.beta,
@@ -42,13 +67,11 @@ def cost_case(case: Case, base_dir: Path):
         "brake_energy_no_recup_kWh": cycle_power_characteristics(bus, cc.cycle)["brake_energy_kWh"],
         "battery_energy_kWh": battery_energy_kWh(sc.vehicle.battery.capacity_Ah, sc.vehicle.battery.voltage_nominal_V),
     }
-    try:
-        res = solve_case(sc, bus, cc)
-    except InfeasibleError as exc:
+    if isinstance(res, InfeasibleError):
         nan = float("nan")
         return row | {"feasible": False, "fuel_L": nan, "aging_cyclic_nonlinear": nan,
                       "aging_cyclic_constant": nan, "brake_energy_kWh": nan, "i_rms_A": nan,
-                      "soc_final": nan, "runtime_s": nan, "reason": str(exc)}, None
+                      "soc_final": nan, "runtime_s": nan, "reason": str(res)}, None
     nonlin, const = cyclic_models(sc.study.costs)
     soc = res.signals.soc
     s = res.summary()
@@ -60,6 +83,9 @@ def cost_case(case: Case, base_dir: Path):
         "i_rms_A": float(np.sqrt(np.mean(res.signals.battery_current_A ** 2))),
         "soc_final": s["soc_final"], "runtime_s": s["runtime_s"], "reason": "",
     }, res.trajectory()
+
+
+COST_CASES = CaseGroups(one=cost_case, group=cost_group, run=cost_cases)
 
 
 def life_cycle(summary: pd.DataFrame, c: CostStudyConfig) -> pd.DataFrame:
@@ -99,7 +125,7 @@ def life_cycle(summary: pd.DataFrame, c: CostStudyConfig) -> pd.DataFrame:
 
 def run_cost_optimal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: int | None = None) -> pd.DataFrame:
     sc = ls.scenario
-    cases, summary, failures = run_sweep(ls, cost_case, out, only, jobs, progress, warn)
+    cases, summary, failures = run_sweep(ls, COST_CASES, out, only, jobs, progress, warn)
     if failures:
         raise failures_error(failures, len(cases))
     lc = life_cycle(summary, sc.study.costs)

@@ -14,9 +14,9 @@ import pandas as pd
 
 from ..config.schema import Scenario
 from ..cycles import kinematics
-from ..dp import IDPResult, OneStateProblem, run
+from ..dp import IDPResult, OneStateProblem, first_pass_family, run
 from ..dp.blocks import STAGE_PROGRESS
-from ..errors import ConfigError
+from ..errors import ConfigError, InfeasibleError
 from ..models.series import SeriesBus, Signals, balance_residual, evaluate
 from .common import CaseCycle
 from .soc_problem import build_soc_problem, control_grid
@@ -146,10 +146,11 @@ def pass_progress(progress: Callable[[str, float], None], label: str):
         PASS_PROGRESS.reset(token)
 
 
-def run_solver(sc: Scenario, prob, on_iteration=None, method: str | None = None) -> IDPResult:
+def run_solver(sc: Scenario, prob, on_iteration=None, method: str | None = None, first=None) -> IDPResult:
     """IDP or one full-grid DP pass (``hevdp.dp.run``) with the scenario's solver settings, for
     either engine, reporting progress to ``pass_progress``. The problem's SOC range is the
-    scenario's (study.soc_min .. soc_max)."""
+    scenario's (study.soc_min .. soc_max). ``first``: the IDP's full-grid pass, solved already
+    (``hevdp.dp.first_pass_family``)."""
     so = sc.solver
     hint = f"raise solver.soc_step (now {so.soc_step:g}; it sets the state grid) or solver.current_step_A"
     hook = PASS_PROGRESS.get()
@@ -166,7 +167,8 @@ def run_solver(sc: Scenario, prob, on_iteration=None, method: str | None = None)
 
         token = STAGE_PROGRESS.set(lambda done, total: hook(passes[0] + done / total, n_pass))
     try:
-        return run(prob, so.soc_step, method or so.method, so.iterations, so.reduction_factor, on_iteration, hint)
+        return run(prob, so.soc_step, method or so.method, so.iterations, so.reduction_factor, on_iteration, hint,
+                   first=first)
     finally:
         if token is not None:
             STAGE_PROGRESS.reset(token)
@@ -201,17 +203,43 @@ def solve_case(
     engine_off_at_zero: bool = False,
     surplus_W: float = 0.0,
     min_voltage_V: np.ndarray | None = None,
+    problem: OneStateProblem | None = None,
+    first=None,
 ) -> CaseResult:
     """The one-state DP of a case with the scenario's solver settings. ``engine_off_at_zero``
     and ``surplus_W``: the "engine off when not needed" variant of 6.6 (see series_dp);
-    ``min_voltage_V``: per-stage terminal-voltage floor (build_soc_problem). Another
-    architecture's vehicle goes to its own ``solve`` (``hevdp.vehicles``)."""
+    ``min_voltage_V``: per-stage terminal-voltage floor (build_soc_problem); ``problem``: the
+    case's ``case_problem`` when it is built already, ``first``: its IDP's full-grid pass when
+    it is solved already (``solve_family_cases``). Another architecture's vehicle goes to its
+    own ``solve`` (``hevdp.vehicles``)."""
     if not isinstance(bus, SeriesBus):
         from ..vehicles import architecture_of
         return architecture_of(bus).solve(sc, bus, cc, soc0, soc_final, on_iteration, method)
-    prob = case_problem(sc, bus, cc, soc0, soc_final, engine_off_at_zero, surplus_W, min_voltage_V)
-    res = run_solver(sc, prob, on_iteration, method)
+    prob = problem or case_problem(sc, bus, cc, soc0, soc_final, engine_off_at_zero, surplus_W, min_voltage_V)
+    res = run_solver(sc, prob, on_iteration, method, first)
     fin = res.final
     zero = np.zeros(fin.control.size) if engine_off_at_zero else None
     sig = evaluate(bus, cc.demand, fin.x, fin.control, zero_power_fuel_L_per_s=zero)
     return CaseResult(cc, res, sig, fin.grids.n, prob.controls.size, bus)
+
+
+def solve_family_cases(cases: list[tuple[Scenario, SeriesBus, CaseCycle]]) -> list:
+    """``solve_case`` for cases whose DP problems differ only in the model's family parameter
+    (the cost study's current weight beta): their IDPs' full-grid passes in one backward
+    recursion (``hevdp.dp.first_pass_family``), the later passes per case; bit for bit the
+    results of ``solve_case`` one by one. Per case its CaseResult or the InfeasibleError it
+    raised (cases that are no family, or whose shared pass does not succeed, are solved one
+    by one)."""
+    series = all(isinstance(bus, SeriesBus) for _, bus, _ in cases)   # other architectures: one by one
+    probs = [case_problem(sc, bus, cc) if series else None for sc, bus, cc in cases]
+    so = cases[0][0].solver
+    firsts = None
+    if series and so.method == "idp" and all(sc.solver == so for sc, _, _ in cases):
+        firsts = first_pass_family(probs, so.soc_step)
+    out = []
+    for i, ((sc, bus, cc), prob) in enumerate(zip(cases, probs)):
+        try:
+            out.append(solve_case(sc, bus, cc, problem=prob, first=None if firsts is None else firsts[i]))
+        except InfeasibleError as exc:
+            out.append(exc)
+    return out

@@ -1,5 +1,6 @@
 """Batch sweeps: expand a scenario into cases, run them in worker processes, write each
-finished case at once (atomic), resume what is already done.
+finished case at once (atomic), resume what is already done. Cases that share work (a study's
+``CaseGroups``) run together in one task, each still written as its own case.
 
 A case is the scenario with a set of dotted assignments (the cartesian product of the
 ``sweep:`` block, plus one value per listed cycle). Its id is a hash of the resolved case
@@ -279,10 +280,64 @@ def write_case(out: Path, case: Case, row: "dict | list[dict]", traj: "pd.DataFr
 def _run_one(fn: CaseFn, case: Case, base_dir: str, out: str, threads: int):
     """Worker: run one case and write its files; returns (case_id, row or None, error text)."""
     try:
-        row, traj = compute_case(fn, case, base_dir, threads)
-        return case.case_id, write_case(Path(out), case, row, traj), None
+        res = compute_case(fn, case, base_dir, threads)
     except Exception as exc:  # reported with the case's parameters, the others go on
+        res = exc
+    return _written(out, case, res)
+
+
+def _written(out: str, case: Case, res) -> tuple:
+    """A computed case's files written: (case_id, its rows as written, None); for a case that
+    raised (``res`` the exception) or whose result is not finite: (case_id, None, error)."""
+    try:
+        if isinstance(res, Exception):
+            raise res
+        row, traj = res
+        check_finite(case, row, traj)
+        return case.case_id, write_case(Path(out), case, row, traj), None
+    except Exception as exc:
         return case.case_id, None, case_error(exc)
+
+
+@dataclass(frozen=True)
+class CaseGroups:
+    """A study's case function whose cases can share work when run together (the cost study's
+    current weights share the first DP pass): ``group(case)`` is the key of the cases that run
+    together, ``run(cases, base_dir)`` gives per case its (row, trajectory) or the exception it
+    raised; called as a ``CaseFn`` it runs one case alone (``one``). The process pool runs a
+    group per task; other executors (Dask) run the cases one by one, with the same results."""
+
+    one: CaseFn
+    group: Callable[[Case], Any]
+    run: Callable[[list[Case], Path], list]
+
+    def __call__(self, case: Case, base_dir: Path):
+        return self.one(case, base_dir)
+
+
+def _units(fn, todo: list[Case]) -> list[list[Case]]:
+    """The pool's tasks: the groups of ``CaseGroups`` (in the order of their first case), else
+    one case each."""
+    if not isinstance(fn, CaseGroups):
+        return [[c] for c in todo]
+    groups: dict[Any, list[Case]] = {}
+    for c in todo:
+        groups.setdefault(fn.group(c), []).append(c)
+    return list(groups.values())
+
+
+def _run_unit(fn, unit: list[Case], base_dir: str, out: str, threads: int) -> list[tuple]:
+    """Worker: run a task's cases (``_units``) and write each one's files; per case (case_id,
+    row or None, error text)."""
+    if len(unit) == 1 or not isinstance(fn, CaseGroups):
+        return [_run_one(fn, c, base_dir, out, threads) for c in unit]
+    from ..threads import limit
+    try:
+        with limit(threads):
+            results = fn.run(unit, Path(base_dir))
+    except Exception as exc:  # the group as a whole failed: every case reports it
+        results = [exc] * len(unit)
+    return [_written(out, c, res) for c, res in zip(unit, results)]
 
 
 _ALL_CASES: dict[int, tuple[LoadedScenario, list[Case]]] = {}
@@ -373,7 +428,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     sweep_status.write_manifest(out, cases)  # for `hevdp status`
     from ..limits import available_cores
     cores = available_cores()
-    jobs = max(1, min(jobs or cores, len(todo) or 1))
+    jobs = max(1, min(jobs or cores, len(_units(fn, todo)) or 1))
     threads = max(1, cores // jobs)
     failures: list[tuple[Case, str]] = []
     by_id = {c.case_id: c for c in todo}
@@ -404,22 +459,23 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
         if executor is not None and todo:
             executor.run(fn, todo, ls.base_dir, out, finished)
         elif jobs == 1:
-            for c in todo:
+            for unit in _units(fn, todo):
                 # a single case runs in this process: report its DP passes
-                with pass_progress(progress, c.label) if len(todo) == 1 else nullcontext():
-                    cid, _, err = _run_one(fn, c, *args)
-                finished(cid, err)
+                with pass_progress(progress, unit[0].label) if len(todo) == 1 else nullcontext():
+                    results = _run_unit(fn, unit, *args)
+                for cid, _, err in results:
+                    finished(cid, err)
         else:
             ctx = mp.get_context("spawn")  # numba's thread pools do not survive fork
             pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
                                        initargs=(os.getpid(),))
             try:
-                pending = {pool.submit(_run_one, fn, c, *args) for c in todo}
+                pending = {pool.submit(_run_unit, fn, unit, *args) for unit in _units(fn, todo)}
                 while pending:
                     ready, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for f in ready:
-                        cid, _, err = f.result()
-                        finished(cid, err)
+                        for cid, _, err in f.result():
+                            finished(cid, err)
             except BaseException:
                 _stop_pool(pool)
                 raise
