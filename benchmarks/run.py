@@ -15,6 +15,9 @@ Cases (Braunschweig, reference scenario configs/reference.yaml, SOC 0.85 -> 0.85
            transitions of the study                                           target <= 60 s
   startstop one case of configs/start_stop.yaml with t_idle,min = 30 s (32 engine layers),
            the scenario's IDP passes                                          target <= 60 s
+  family   the cost study's full-grid pass (configs/cost_optimal.yaml, 60 Ah) of its 8 betas as a
+           family (hevdp.dp.first_pass_family) and one by one, alternating;
+           every member compared                                             target < one by one
   numpy    plain NumPy reference (benchmarks/numpy_reference.py) vs the engine, one full-grid
            pass dSOC 1e-3, dI 0.5 A, soft terminal cost 1e4 (x_N - 0.85)^2 (--numpy-final free:
            free final state): times, rates, ratio, fuel difference
@@ -27,7 +30,7 @@ share 2x; at most 4x beside two, fair share 3x). The IDP case also runs with
 loaded, in the same run: the adaptive thread count must not be slower idle.
 
 Timings on shared virtual machines scatter by up to several times between identical runs;
-idp and the engine's full-grid pass are repeated (--repeat, default 3), best and median kept.
+idp, family and the engine's full-grid pass are repeated (--repeat, default 3), best and median kept.
 
 Every case runs in a fresh subprocess (``--worker``) so that the peak RSS
 (``resource.getrusage(RUSAGE_SELF).ru_maxrss``) is that case's own. Timings exclude JIT
@@ -58,12 +61,13 @@ CYCLE = "braunschweig"
 SOC0 = SOC_F = 0.85
 SOFT_WEIGHT = 1e4  # l per SOC^2: a final-SOC error of 1e-3 costs 0.01 l
 
-CASES = ("idp", "finest", "startup", "numpy", "thermal", "thermal_const", "startstop")
+CASES = ("idp", "finest", "startup", "numpy", "family", "thermal", "thermal_const", "startstop")
 SLOW = ("finest",)
-LOADED = ("idp", "finest", "thermal", "thermal_const", "startstop")   # timed cases run under load
+LOADED = ("idp", "finest", "family", "thermal", "thermal_const", "startstop")   # timed cases run under load
 LOAD_TARGETS = {1: 2.5, 2: 4.0}   # slowdown against idle beside n CPU-bound processes (2 cores)
 IDLE_NOISE = 1.05                 # adaptive idle may be this much above fixed idle (timing noise)
 TARGETS = {"idp": "<= 10 s", "finest": "<= 600 s, < 4 GB", "startup": "< 2 s", "numpy": "-",
+           "family": "< one by one, identical",
            "thermal": "<= 60 s", "thermal_const": "<= 60 s", "startstop": "<= 60 s"}
 
 
@@ -288,6 +292,57 @@ def worker_startup(args) -> dict:
             "fuel_l": sol.cost, "peak_rss_MB": peak_rss_MB()}
 
 
+def family_problems(cycle: str = CYCLE, capacity_Ah: float = 60.0):
+    """The cost study's problems of one (cycle, capacity), one per beta of
+    ``configs/cost_optimal.yaml``, and its state step."""
+    from hevdp.config.loader import load_scenario
+    from hevdp.studies.common import case_setup
+    from hevdp.studies.fuel_optimal import case_problem
+    from hevdp.studies.sweep import expand
+
+    ls = load_scenario(ROOT / "configs" / "cost_optimal.yaml",
+                       overrides=[f"cycle.name={cycle}", f"sweep.vehicle.battery.capacity_Ah=[{capacity_Ah}]"])
+    probs = [case_problem(c.scenario, *case_setup(c.scenario, ls.base_dir)) for c in expand(ls)]
+    return probs, ls.scenario.solver.soc_step
+
+
+def worker_family(args) -> dict:
+    """The full-grid pass of the cost study's betas (one cycle, 60 Ah) as a family
+    (``hevdp.dp.first_pass_family``) and one by one, alternating; every member compared."""
+    import numpy as np
+
+    from hevdp.dp import StageGrids, first_pass_family, solve
+
+    probs, dx = family_problems(args.cycle)
+    t = time.perf_counter()
+    cut = [short_problem(p) for p in probs]   # loads (or compiles) both kernels
+    if first_pass_family(cut, dx) is None:
+        raise RuntimeError("the 10-stage cut of the cost study's betas is no family")
+    warm = time.perf_counter() - t
+    lo, hi = probs[0].x_bounds
+    grids = StageGrids.full(lo, hi, dx, probs[0].n_stages)
+    calib = [calibrate()]
+    walls, one_by_one, steal = [], [], []
+    for _ in range(max(1, args.repeat)):
+        st = steal_s()
+        t = time.perf_counter()
+        fam = first_pass_family(probs, dx)
+        walls.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        alone = [solve(p, grids) for p in probs]
+        one_by_one.append(time.perf_counter() - t)
+        steal.append(steal_s() - st)
+    calib.append(calibrate())
+    same = fam is not None and all(a.cost == b.cost and np.array_equal(a.x, b.x) and a.transitions == b.transitions
+                                   for a, b in zip(fam, alone))
+    n = sum(s.transitions for s in alone)
+    return {"wall_s": min(walls), "walls_s": walls, "median_wall_s": median(walls), "one_by_one_s": min(one_by_one),
+            "one_by_one_walls_s": one_by_one, "speedup": min(one_by_one) / min(walls), "members": len(probs),
+            "identical": bool(same), "transitions": n, "transitions_per_s": n / min(walls),
+            "fuel_l": alone[0].cost, "steal_s": steal, "calibration_s": calib, "warmup_s": warm,
+            "peak_rss_MB": peak_rss_MB()}
+
+
 def worker_study(args, config: str, overrides: list[str]) -> dict:
     """One case of a two-state study through the study's own case function; the kernels are
     compiled (or loaded) first by the same case on a coarse grid."""
@@ -330,6 +385,7 @@ WORKERS = {
         "sweep.study.thermal.resistance_model=[constant]", "sweep.study.thermal.cop=[2]"]),
     "startstop": lambda a: worker_study(a, "configs/start_stop.yaml", ["sweep.study.start_stop.t_idle_min_s=[30]"]),
     "idp": worker_idp,
+    "family": worker_family,
     "finest": lambda a: worker_full(a, 3.125e-5, 0.125),
     "numba_full": lambda a: worker_full(a, 1e-3, 0.5, a.repeat, a.numpy_final),
     "numpy_ref": worker_numpy,
@@ -455,6 +511,12 @@ def table(results: dict) -> str:
                      fmt_rate(e["transitions_per_s"]), f"{e['peak_rss_MB']:.0f}", "-", "-"))
         rows.append((f"numpy ref, same ({n['final_state']}; all pairs)", f"{n['wall_s']:.2f}", f"{n['evaluated']:.3g}",
                      fmt_rate(n["evaluated_per_s"]), f"{n['peak_rss_MB']:.0f}", "-", "-"))
+    if "family" in results:
+        r = results["family"]
+        rows.append((f"cost study's first pass, {r['members']} betas as a family (60 Ah; one by one {r['one_by_one_s']:.2f} s)",
+                     f"{r['wall_s']:.2f} (med {r['median_wall_s']:.2f})", f"{r['transitions']:.3g}",
+                     fmt_rate(r["transitions_per_s"]), f"{r['peak_rss_MB']:.0f}", TARGETS["family"],
+                     ok(r["identical"] and r["wall_s"] < r["one_by_one_s"])))
     for key, label in (("thermal", "thermal case (R(theta), COP 2)"), ("thermal_const", "thermal case (constant R, COP 2)"),
                        ("startstop", "start/stop case, t_idle,min 30 s")):
         if key in results:

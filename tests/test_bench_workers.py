@@ -39,3 +39,14 @@ def test_startup_worker_runs(bench):
     res = bench.worker_startup(argparse.Namespace(cycle=bench.CYCLE))
     assert np.isfinite(res["fuel_l"]) and res["fuel_l"] > 0.0
     assert res["inner_s"] >= res["solve_s"] > 0.0
+
+
+def test_family_problems_are_a_family_and_so_is_their_cut(bench):
+    """The family worker's problems (the cost study's betas) and their 10-stage warm-up cut
+    share their first pass; a cut that lost the family would fail before measuring."""
+    from hevdp.dp import first_pass_family
+    from hevdp.dp.onestate import family_of
+
+    probs, dx = bench.family_problems()
+    assert len(probs) == 8 and family_of(probs)
+    assert first_pass_family([bench.short_problem(p) for p in probs], dx) is not None
