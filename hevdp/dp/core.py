@@ -291,6 +291,17 @@ def same_value(a, b) -> bool:
     return a == b or (a != a and b != b)
 
 
+def features_at_ends(k, problem, nf: int, P, T) -> np.ndarray:
+    """The model's features (kernel module ``k``) at both ends of the problem's state range,
+    columns 0 and 1: where the engines spot-check a model's promises."""
+    F = np.empty((nf, 2))
+    col = np.empty(nf)
+    for i, x in enumerate(problem.x_bounds):
+        k.MODEL_FEATURES(float(x), P, T, col)
+        F[:, i] = col
+    return F
+
+
 def check_shift(problem, S: np.ndarray) -> None:
     N, nu = problem.n_stages, problem.controls.shape[0]
     if S.shape != (N, nu):

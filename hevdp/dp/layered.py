@@ -29,8 +29,9 @@ from typing import Callable, ClassVar
 import numpy as np
 
 from .blocks import backward_in_blocks
-from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage, kernels,
-                   prepared, same_value, screened_reach, terminal_cost, trajectory_cost, window_control_range)
+from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage,
+                   features_at_ends, kernels, prepared, same_value, screened_reach, terminal_cost,
+                   trajectory_cost, window_control_range)
 from .model import ModelSpec
 
 
@@ -157,11 +158,7 @@ def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None
     without any sign. A few model calls from Python per backward pass."""
     (S, U, V, W, nf), P, T = data
     lo, hi = problem.x_bounds
-    F = np.empty((nf, 2))
-    col = np.empty(nf)
-    for i, x in enumerate((lo, hi)):
-        k.MODEL_FEATURES(float(x), P, T, col)
-        F[:, i] = col
+    F = features_at_ends(k, problem, nf, P, T)
     rng = np.random.default_rng(0)
     yv = problem.layers.values
     for _ in range(samples):

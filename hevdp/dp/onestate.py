@@ -26,9 +26,9 @@ import numpy as np
 from ..errors import InfeasibleError
 from ..limits import SizeError, require_memory
 from .blocks import backward_in_blocks
-from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage, kernel_data,
-                   kernel_model, kernels, prepared, same_value, screened_reach, terminal_cost,
-                   trajectory_cost, window_control_range)
+from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage,
+                   features_at_ends, kernel_data, kernel_model, kernels, prepared, same_value, screened_reach,
+                   terminal_cost, trajectory_cost, window_control_range)
 from .memory import GENERIC_HINT, onestate_bytes
 from .model import ModelSpec
 
@@ -156,11 +156,7 @@ def _check_family(problems, k, data, Q: np.ndarray, samples: int = 16) -> None:
     bit (the family kernel would otherwise give wrong costs-to-go without any sign)."""
     (S, U, W, nf), P, T = data
     lo, hi = problems[0].x_bounds
-    F = np.empty((nf, 2))
-    col = np.empty(nf)
-    for i, x in enumerate((lo, hi)):
-        k.MODEL_FEATURES(float(x), P, T, col)
-        F[:, i] = col
+    F = features_at_ends(k, problems[0], nf, P, T)
     rng = np.random.default_rng(0)
     for _ in range(samples):
         st, u = int(rng.integers(problems[0].n_stages)), float(U[rng.integers(U.size)])

@@ -46,16 +46,18 @@ def _lerp(Jn, m, frac):
     return a + frac * (Jn[m + 1] - a)
 
 
-@njit(cache=True)
-def _scan_shift(k, x, y, ctx, first):
-    """The one-state ENGINE_SCAN (template_common.py): every control j of the stage's range
-    ja..jb (the superset ``JR[k]`` of the admissible ones: outside it every cost is infinite)
-    whose next state x + S[k, j] lies in the next stage's band [bl, bh]; value = cost + linear
-    interpolation of J_{k+1}; y is ignored. ctx = (model, P, T, nxt, d, n, ja, jb). Returns
-    (value, j, 0)."""
+@njit(cache=True, inline="always")
+def _scan_controls(k, x, ctx, Jn, first, q, split):
+    """Every control j of the stage's range ja..jb (the superset ``JR[k]`` of the admissible
+    ones: outside it every cost is infinite) whose next state x + S[k, j] lies in the next
+    stage's band [bl, bh]; value = stage cost + linear interpolation of the cost-to-go row Jn of
+    stage k + 1. The stage cost: MODEL_COST, or with ``split`` (a member of a family,
+    ``backward_family``) MODEL_COST_FINISH of MODEL_COST_SHARED at the parameter value q (a
+    constant at each call, so the branch folds away). ``first``: return at the first control
+    with a finite cost. ctx = (model, P, T, nxt, d, n, ja, jb). Returns (value, j)."""
     model, P, T, nxt, d, nn, ja, jb = ctx
     S, U, W, nf = model
-    Jn, g0n, bl, bh = nxt
+    _, g0n, bl, bh = nxt
     F = _features_at(x, nf, P, T)
     best = INF
     arg = -1
@@ -64,10 +66,12 @@ def _scan_shift(k, x, y, ctx, first):
         xn = x + S[k, j]
         if xn < bl or xn > bh:
             continue
-        cost = MODEL_COST(k, F, 0, U[j], w, P, T)
+        u = U[j]
+        cost = MODEL_COST_FINISH(MODEL_COST_SHARED(k, F, 0, u, w, P, T), u, q, P) if split \
+            else MODEL_COST(k, F, 0, u, w, P, T)
         if first:
             if cost < INF:
-                return cost, j, 0
+                return cost, j
             continue
         m, frac = _split((xn - g0n) / d)
         if m < 0:
@@ -78,6 +82,14 @@ def _scan_shift(k, x, y, ctx, first):
         if c < best:
             best = c
             arg = j
+    return best, arg
+
+
+@njit(cache=True)
+def _scan_shift(k, x, y, ctx, first):
+    """The one-state ENGINE_SCAN (template_common.py): ``_scan_controls`` with the model's cost
+    and the cost-to-go of ctx's next stage; y is ignored. Returns (value, j, 0)."""
+    best, arg = _scan_controls(k, x, ctx, ctx[3][0], first, 0.0, False)
     return best, arg, 0
 
 
@@ -173,31 +185,12 @@ def backward(model, P, T, grid, store, bisect_iters, JR, k_lo, k_hi):
 # 256, 2.2-2.8 s at 64; docs/dev/family-2026-12-17.md)
 FAMILY_BLOCK = 128
 
+
 @njit(cache=True)
 def _scan_family(k, x, ctx, Jn, q):
-    """``_scan_shift``'s value (first False) for one member of a family: the stage cost as
-    MODEL_COST_FINISH of MODEL_COST_SHARED at the member's parameter value q, the member's
-    cost-to-go row Jn of stage k + 1 (ctx's own row is ignored)."""
-    model, P, T, nxt, d, nn, ja, jb = ctx
-    S, U, W, nf = model
-    _, g0n, bl, bh = nxt
-    F = _features_at(x, nf, P, T)
-    best = INF
-    w = W[k]
-    for j in range(ja, jb + 1):
-        xn = x + S[k, j]
-        if xn < bl or xn > bh:
-            continue
-        cost = MODEL_COST_FINISH(MODEL_COST_SHARED(k, F, 0, U[j], w, P, T), U[j], q, P)
-        m, frac = _split((xn - g0n) / d)
-        if m < 0:
-            m, frac = 0, 0.0
-        if m > nn - 1:
-            m, frac = nn - 1, 0.0
-        c = cost + _lerp(Jn, m, frac)
-        if c < best:
-            best = c
-    return best
+    """``_scan_shift``'s value for one member of a family: the stage cost split at the member's
+    parameter value q, the member's cost-to-go row Jn of stage k + 1 (ctx's own is ignored)."""
+    return _scan_controls(k, x, ctx, Jn, False, q, True)[0]
 
 
 @njit(cache=True, parallel=True)
