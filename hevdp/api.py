@@ -17,14 +17,15 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
-
-import pandas as pd
+from typing import TYPE_CHECKING, Any, Callable
 
 from .config.loader import LoadedScenario, load_scenario_data
 from .config.loader import load_scenario as _load_file
 from .config.schema import Scenario
 from .errors import ConfigError, InputError, Interrupted
+
+if TYPE_CHECKING:   # pandas (and the pyarrow it loads, 100 MB) only when results are read
+    import pandas as pd
 
 Progress = Callable[[str, float], None]   # (message, fraction of the study done)
 Overrides = Mapping[str, Any] | Sequence[str] | None
@@ -94,6 +95,8 @@ class Results:
 
     def all_trajectories(self) -> pd.DataFrame:
         """Every case's trajectory in one frame (the ``cycle`` and ``case_id`` columns tell them apart)."""
+        import pandas as pd
+
         frames = list(self.trajectories.values())
         return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
@@ -103,6 +106,8 @@ class Results:
 
 
 def _passes_long(traj: pd.DataFrame) -> pd.DataFrame:
+    import pandas as pd
+
     cols = sorted((c for c in traj.columns if c.startswith("soc_iteration_")), key=lambda c: int(c.rsplit("_", 1)[1]))
     frames = [pd.DataFrame({"pass": int(c.rsplit("_", 1)[1]), "time_s": traj["time_s"], "soc": traj[c]}) for c in cols]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["pass", "time_s", "soc"])
@@ -110,6 +115,8 @@ def _passes_long(traj: pd.DataFrame) -> pd.DataFrame:
 
 def load_results(folder: str | Path) -> Results:
     """Read a finished output folder (``hevdp run``'s or ``hevdp.run``'s) back into memory."""
+    import pandas as pd
+
     from .config.loader import load_yaml_text
     from .io.parquet import read_metadata
 
@@ -138,6 +145,8 @@ class _Frames(Mapping):
 
     def __getitem__(self, key: str) -> pd.DataFrame:
         if key not in self._read:
+            import pandas as pd
+
             self._read[key] = pd.read_parquet(self._paths[key])
         return self._read[key]
 
@@ -247,6 +256,8 @@ def solve(scenario, cycle: str | None = None, *, soc0: float | None = None,
     res = solve_case(csc, bus, cc, soc0=soc0, on_iteration=cb)
     row = {"case_id": case.case_id, **res.summary(), "feasible": True}
     traj = trajectory_with_passes(res)
+    import pandas as pd
+
     passes = pd.DataFrame([{"pass": k + 1, "cost_objective": s.cost, "n_states": s.grids.n, "soc_step": s.grids.d,
                             "transitions": s.transitions, "runtime_s": s.runtime_s}
                            for k, s in enumerate(res.result.iterations)])

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import pandas as pd
 
 from ..config.schema import Scenario
 from ..cycles import kinematics
@@ -94,12 +93,14 @@ class CaseResult:
             "brake_energy_kWh": float(np.sum(self.signals.brake_power_W) * c.dt_s / 3.6e6),
         }
 
-    def trajectory(self) -> pd.DataFrame:
+    def trajectory(self) -> "pd.DataFrame":
         return trajectory_frame(self.cycle, self.signals)
 
 
-def trajectory_frame(cc: CaseCycle, s: Signals) -> pd.DataFrame:
+def trajectory_frame(cc: CaseCycle, s: Signals) -> "pd.DataFrame":
     """The trajectory columns of a case (a DP solution or a causal strategy's simulation)."""
+    import pandas as pd   # on use: the solve path does not load it (100 MB with pyarrow)
+
     c = cc.cycle
     n = s.battery_current_A.size
     return pd.DataFrame({
