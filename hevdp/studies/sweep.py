@@ -428,7 +428,8 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     sweep_status.write_manifest(out, cases)  # for `hevdp status`
     from ..limits import available_cores
     cores = available_cores()
-    jobs = max(1, min(jobs or cores, len(_units(fn, todo)) or 1))
+    units = _units(fn, todo)   # the pool's tasks: a case each, or a study's groups
+    jobs = max(1, min(jobs or cores, len(units) or 1))
     threads = max(1, cores // jobs)
     failures: list[tuple[Case, str]] = []
     by_id = {c.case_id: c for c in todo}
@@ -459,7 +460,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
         if executor is not None and todo:
             executor.run(fn, todo, ls.base_dir, out, finished)
         elif jobs == 1:
-            for unit in _units(fn, todo):
+            for unit in units:
                 # a single case runs in this process: report its DP passes
                 with pass_progress(progress, unit[0].label) if len(todo) == 1 else nullcontext():
                     results = _run_unit(fn, unit, *args)
@@ -470,7 +471,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
             pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
                                        initargs=(os.getpid(),))
             try:
-                pending = {pool.submit(_run_unit, fn, unit, *args) for unit in _units(fn, todo)}
+                pending = {pool.submit(_run_unit, fn, unit, *args) for unit in units}
                 while pending:
                     ready, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for f in ready:
