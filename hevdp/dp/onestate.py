@@ -27,7 +27,7 @@ from ..errors import InfeasibleError
 from ..limits import SizeError, require_memory
 from .blocks import backward_in_blocks
 from .core import (BISECT_ITERS, BaseProblem, Solution, StageGrids, check_shift, diagnose, empty_stage,
-                   features_at_ends, kernel_data, kernel_model, kernels, prepared, same_value, screened_reach,
+                   features_at_ends, kernel_data, kernels, prepared, same_value, screened_reach,
                    terminal_cost, trajectory_cost, window_control_range)
 from .memory import GENERIC_HINT, onestate_bytes
 from .model import ModelSpec
@@ -157,13 +157,14 @@ def _check_family(problems, k, data, Q: np.ndarray, samples: int = 16) -> None:
     (S, U, W, nf), P, T = data
     lo, hi = problems[0].x_bounds
     F = features_at_ends(k, problems[0], nf, P, T)
+    Ps = [kernel_data(p.params) for p in problems]
     rng = np.random.default_rng(0)
     for _ in range(samples):
         st, u = int(rng.integers(problems[0].n_stages)), float(U[rng.integers(U.size)])
         for i in range(2):
             s = k.MODEL_COST_SHARED(st, F, i, u, W[st], P, T)
-            for p, q in zip(problems, Q):
-                c = k.MODEL_COST(st, F, i, u, W[st], kernel_data(p.params), T)
+            for Pv, q in zip(Ps, Q):
+                c = k.MODEL_COST(st, F, i, u, W[st], Pv, T)
                 f = k.MODEL_COST_FINISH(s, u, float(q), P)
                 if not same_value(float(c), float(f)):
                     raise ValueError(
@@ -216,7 +217,8 @@ def solve_family(problems, grids: StageGrids) -> list[Solution] | None:
     for v, p in enumerate(problems):
         t1 = time.perf_counter()
         store = (np.ascontiguousarray(Jext[:, v, :]), BL, BH)
-        sol, _ = _reconstruct(p, grids, k, kernel_model(p), store, JR, transitions)
+        # the member's parameters; its arrays and tables are the family's
+        sol, _ = _reconstruct(p, grids, k, (model, kernel_data(p.params), T), store, JR, transitions)
         if sol is None:
             return None
         out.append(replace(sol, runtime_s=shared + time.perf_counter() - t1))
