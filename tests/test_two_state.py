@@ -348,6 +348,24 @@ def test_branch_and_bound_gives_the_same_cost_to_go_on_thermal(bus, braunschweig
     assert fast[5] < 0.5 * slow[5]
 
 
+def test_branch_and_bound_without_an_affine_shift_changes_nothing(bus, braunschweig):
+    """A SOC increment that is not affine in the current (here a kink at zero) turns the line of
+    the bound off (``affine_rows``): the branch and bound keeps the constant bound and still
+    gives the cost-to-go bit for bit, evaluating fewer transitions, though far more than with
+    the line on the affine increment."""
+    demand = slice_demand(braunschweig[1], 300, 360)
+    p = build_thermal_problem(bus, demand, control_grid(-120.0, 480.0, 0.5), np.array([0.0, 5e3]), 2.0,
+                              34700.0, 0.85, 0.85, 2e-5, (20.0, 30.0), 1.0, 25.0, None, 1.0)
+    assert layered.affine_rows(p.shift, p.controls)
+    S = np.where(p.shift > 0, 0.95 * p.shift, p.shift)    # charging at 95 % efficiency
+    kinked = replace(p, shift=np.ascontiguousarray(S))
+    assert not layered.affine_rows(kinked.shift, kinked.controls)
+    grids = StageGrids.full(0.0, 1.0, 0.004, 60)
+    fast, slow, _, _ = assert_bound_changes_nothing(kinked, grids, 101)
+    with_line = layered.backward_pass(replace(p, cost_lower_bound=True), grids)
+    assert with_line[5] < 0.5 * fast[5] and fast[5] < slow[5]   # the line prunes far more
+
+
 @pytest.mark.parametrize("threads", [1, 2])
 def test_branch_and_bound_gives_the_same_cost_to_go_on_toy(threads):
     """The same on random toy problems (cost bound: each term at its own minimiser), with the
@@ -382,12 +400,38 @@ def test_cost_lower_bound_is_checked():
     layered.backward_pass(replace(p, cost_lower_bound=True), grids)   # unused without y_next_independent_of_x
 
 
+def test_fuel_chord_slopes_keep_the_floor_above_their_lines():
+    """``fuel_rate_chord_table``: from any power p of cell m, the fuel-rate floor stays above the
+    line through its value at p with slope s[m] for powers up to ``cells`` cells further (a
+    jittery, partly falling table; random powers), the slopes are nonnegative, and on a straight
+    table they are its slope."""
+    from hevdp.models import series_dp as sd
+
+    rng = np.random.default_rng(8)
+    inv_dp = 1 / 40.0
+    fuel = np.cumsum(rng.uniform(-0.2, 1.0, 300)) * 1e-4
+    floor = sd.fuel_rate_floor_table(fuel)
+    cells = 16
+    s = sd.fuel_rate_chord_table(floor, inv_dp, cells)
+    assert s.shape == floor.shape and np.all(s >= 0)
+    grid = np.arange(floor.size) / inv_dp
+    for _ in range(2000):
+        p = rng.uniform(0, (floor.size - 1.5) / inv_dp)
+        m = int(p * inv_dp)
+        q = rng.uniform(p, min(p + cells / inv_dp, grid[-1]))
+        fp, fq = np.interp([p, q], grid, floor)
+        assert fq >= fp + s[m] * (q - p) - 1e-15
+    straight = 2e-3 + 3e-6 * np.arange(100)
+    assert np.allclose(sd.fuel_rate_chord_table(straight, inv_dp, cells)[:-1], 3e-6 * inv_dp, rtol=1e-9)
+
+
 def test_thermal_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschweig):
-    """``thermal_cost_lb`` over [ua, ub] is at most ``thermal_cost`` at every current inside
-    (random stages, SOC, temperatures, cooling powers and intervals of 1-40 currents, both
-    resistance models), and tight: where every current of a short interval is feasible it is the
-    smallest cost there (the fuel table is monotone, so its floor is the table itself). The
-    fuel floor table does not decrease and lies below the fuel table."""
+    """The line of ``thermal_cost_lb`` over [ua, ub] lies below ``thermal_cost`` at every current
+    inside (random stages, SOC, temperatures, cooling powers and intervals of 1-40 currents, both
+    resistance models), and is tight: where every current of a short interval is feasible its
+    value at ub is the smallest cost there (the fuel table is monotone, so its floor is the table
+    itself) and it rises towards ua by most of the cost's rise. The fuel floor table does not
+    decrease and lies below the fuel table."""
     from hevdp.models import series_dp as sd
 
     demand = slice_demand(braunschweig[1], 0, 1740)
@@ -396,6 +440,7 @@ def test_thermal_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschw
     F = np.empty((sd.N_FEATURES, 1))
     col = np.empty(sd.N_FEATURES)
     checked = 0
+    rises = []
     for ea in (0.0, 34700.0):
         p = _thermal(bus, demand, 2.0, ea)
         P, T = p.params, p.tables
@@ -409,15 +454,20 @@ def test_thermal_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschw
             v = float(rng.choice(p.controls2))
             j = int(rng.integers(U.size - 1))
             jb = min(U.size - 1, j + int(rng.integers(1, 40)))
-            lb = sd.thermal_cost_lb.py_func(k, F, 0, y, U[j], U[jb], v, p.exo[k], P, T)
+            la, lb = sd.thermal_cost_lb.py_func(k, F, 0, y, U[j], U[jb], v, p.exo[k], P, T)
             c = np.array([sd.thermal_cost.py_func(k, F, 0, y, u, v, p.exo[k], P, T) for u in U[j:jb + 1]])
+            line = la + (U[j:jb + 1] - U[j]) / (U[jb] - U[j]) * (lb - la)
             fin = np.isfinite(c)
             if fin.any():
-                assert lb <= c[fin].min()
+                assert np.all(line[fin] <= c[fin] + 1e-15 * np.abs(c[fin]))
                 checked += 1
                 if fin.all() and jb - j <= 8:
-                    assert c.min() - lb <= 1e-12 + 1e-9 * c.min()   # the bound is the cost at the top current
+                    assert c.min() - lb <= 1e-12 + 1e-9 * c.min()   # at ub: the cost at the top current
+                    if c[0] - c[-1] > 1e-9 * c[0]:    # (not where the EGU is off throughout)
+                        rises.append((la - lb) / (c[0] - c[-1]))
     assert checked > 200
+    # the line follows the cost's fall with the current (most of it; nothing without the slope)
+    assert len(rises) > 50 and np.median(rises) > 0.8 and max(rises) <= 1.0 + 1e-9
 
 
 def test_thermal_current_range_contains_every_admissible_current(bus, braunschweig):
@@ -584,9 +634,10 @@ def test_branch_and_bound_gives_the_same_cost_to_go_on_gears(bus, braunschweig):
 
 
 def test_gear_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschweig):
-    """``gear_cost_lb`` over [ua, ub] is at most ``gear_cost`` at every current inside, in both
-    gears (random stages, SOC and intervals of 1-40 currents), and tight where every current of
-    a short interval is feasible (the fuel table is monotone, so its floor is the table)."""
+    """The line of ``gear_cost_lb`` over [ua, ub] lies below ``gear_cost`` at every current
+    inside, in both gears (random stages, SOC and intervals of 1-40 currents), and is tight where
+    every current of a short interval is feasible (at ub the smallest cost: the fuel table is
+    monotone, so its floor is the table; towards ua most of the cost's rise)."""
     from hevdp.models import series_dp as sd
 
     p = _gear_problem(bus, braunschweig, 0, 1740, 0.5)
@@ -595,7 +646,8 @@ def test_gear_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschweig
     rng = np.random.default_rng(11)
     F = np.empty((sd.N_FEATURES, 1))
     col = np.empty(sd.N_FEATURES)
-    checked = tight = 0
+    checked = 0
+    rises = []
     for _ in range(600):
         k = int(rng.integers(p.n_stages))
         sd.soc_features(float(rng.uniform(0.0, 1.0)), P, T, col)
@@ -603,13 +655,15 @@ def test_gear_cost_bound_lies_below_every_cost_of_its_interval(bus, braunschweig
         v = float(rng.choice(p.controls2))
         j = int(rng.integers(U.size - 1))
         jb = min(U.size - 1, j + int(rng.integers(1, 40)))
-        lb = sd.gear_cost_lb.py_func(k, F, 0, 0.0, U[j], U[jb], v, p.exo[k], P, T)
+        la, lb = sd.gear_cost_lb.py_func(k, F, 0, 0.0, U[j], U[jb], v, p.exo[k], P, T)
         c = np.array([sd.gear_cost.py_func(k, F, 0, 0.0, u, v, p.exo[k], P, T) for u in U[j:jb + 1]])
+        line = la + (U[j:jb + 1] - U[j]) / (U[jb] - U[j]) * (lb - la)
         fin = np.isfinite(c)
         if fin.any():
-            assert lb <= c[fin].min()
+            assert np.all(line[fin] <= c[fin] + 1e-15 * np.abs(c[fin]))
             checked += 1
             if fin.all() and jb - j <= 8:
                 assert c.min() - lb <= 1e-12 + 1e-9 * c.min()
-                tight += 1
-    assert checked > 150 and tight > 20
+                if c[0] - c[-1] > 1e-9 * c[0]:
+                    rises.append((la - lb) / (c[0] - c[-1]))
+    assert checked > 150 and len(rises) > 20 and np.median(rises) > 0.8

@@ -34,10 +34,12 @@ def toy2_cost(k, F, i, y, u, v, w, p, t):
 
 @njit(cache=True, inline="always")
 def toy2_cost_lb(k, F, i, y, ua, ub, v, w, p, t):
-    """A lower bound of toy2_cost over u in [ua, ub] (a >= 0): each term at its own minimiser."""
-    e = w[0] - min(max(w[0], ua), ub)
+    """A line below toy2_cost over u in [ua, ub] (a >= 0), as its values (at ua, at ub): the
+    convex (w - u)^2 by its tangent at ub, a |u| at its own minimiser."""
+    e = w[0] - ub
     uz = min(max(0.0, ua), ub)
-    return e * e + p[P_A] * abs(uz) + p[P_C] * y + p[P_E] * v
+    c = e * e + p[P_A] * abs(uz) + p[P_C] * y + p[P_E] * v
+    return c + 2.0 * e * (ub - ua), c
 
 
 @njit(cache=True, inline="always")

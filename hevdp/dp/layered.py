@@ -177,10 +177,11 @@ def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None
             j = int(rng.integers(U.size))
             ua, ub = float(U[j]), float(U[min(j + 8, U.size - 1)])
             for i in range(2):
-                lb = k.MODEL_COST_LB(st, F, i, y, ua, ub, v, W[st], P, T)
+                la, lb_ = k.MODEL_COST_LB(st, F, i, y, ua, ub, v, W[st], P, T)
                 for uu in np.linspace(ua, ub, 5):
                     c = k.MODEL_COST(st, F, i, y, float(uu), v, W[st], P, T)
-                    if c < np.inf and not lb <= c:
+                    lb = la + (uu - ua) / (ub - ua) * (lb_ - la) if ub > ua else lb_
+                    if c < np.inf and not lb <= c + 1e-12 * abs(c):
                         raise ValueError(
                             f"the problem says its model bounds the stage cost from below (cost_lower_bound), "
                             f"but the model gives the bound {lb!r} over u in [{ua}, {ub}] above the cost {c!r} "
@@ -205,6 +206,15 @@ def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None
                 f"the problem says its next secondary state does not depend on x "
                 f"(y_next_independent_of_x), but the model gives {a!r} at x = {lo} and {b!r} at x = {hi} "
                 f"(stage {st})")
+
+
+def affine_rows(S: np.ndarray, U: np.ndarray) -> bool:
+    """Whether every row of S is an affine function of U (to 1e-12 of its range): then the
+    branch and bound may follow a block's controls along one line (``_block_flags``)."""
+    rows = np.unique(S, axis=0) if S.strides[0] else S[:1]
+    fit = rows[:, :1] + (U - U[0]) * ((rows[:, -1:] - rows[:, :1]) / (U[-1] - U[0]))
+    scale = np.abs(rows[:, -1:] - rows[:, :1]) + np.abs(rows).max(axis=1, keepdims=True)
+    return bool(U.size > 1 and np.all(np.abs(rows - fit) <= 1e-12 * scale))
 
 
 def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | None = None,
@@ -242,7 +252,7 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | Non
     grid = grids.kernel_grid()
     # the branch and bound is part of _stage_yfix and _stage_yshared (the general kernel has none)
     opts = (not problem.discrete, problem.uses_resets, m.y_next_independent_of_x, m.cost_independent_of_y,
-            problem.uses_lower_bound)
+            problem.uses_lower_bound, affine_rows(S, U))
     store = (Jext, BL, BH)
     transitions, bounds, bad = backward_in_blocks(N, lambda lo, hi: k.backward(
         model, P, T, grid, _layers(problem), (YL, YH), store, BISECT_ITERS, JR, opts, lo, hi))

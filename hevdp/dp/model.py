@@ -26,7 +26,8 @@ Layered models (``LayeredProblem``; y the secondary state, v the second control)
     next(k, F, i, y, u, v, w, p, t) -> float                 next y (default: y, one layer)
     control_range(k, F, i, y, v, w, p, t) -> (u_lo, u_hi)    a superset of the u with a finite
                                                               cost (default: every u)
-    cost_lower_bound(k, F, i, y, ua, ub, v, w, p, t) -> float a bound of cost over u in [ua, ub]
+    cost_lower_bound(k, F, i, y, ua, ub, v, w, p, t) -> (c_a, c_b)  a line in u below cost over
+                                                              [ua, ub], its values at ua and ub
                                                               (default: none, no branch and bound)
     reset_class(k, F, i, u, v, w, p, t) -> int               0 infeasible, 1 a reset (same cost
                                                               and next y from every layer), 2 depends
@@ -69,7 +70,7 @@ def every_control(k, F, i, y, v, w, p, t):
 @njit(cache=True, inline="always")
 def no_lower_bound(k, F, i, y, ua, ub, v, w, p, t):
     """Default cost lower bound: says nothing (never used: no branch and bound without one)."""
-    return -np.inf
+    return -np.inf, -np.inf
 
 
 @njit(cache=True, inline="always")

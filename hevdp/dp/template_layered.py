@@ -35,13 +35,15 @@
 #                                                the kernel for models whose next y does not
 #                                                depend on x, to skip inadmissible controls
 #                                                per sub-block of SUB nodes.
-#   MODEL_COST_LB(k, F, i, y, ua, ub, v, w, p, t) -> float; a lower bound of MODEL_COST over
-#                                                every u in [ua, ub] at that state, y and v
-#                                                (feasibility may be ignored: a bound of the
-#                                                finite costs); -inf says nothing. Used only when
-#                                                the model has one (``prune``), by the
-#                                                branch-and-bound stage of models whose next y
-#                                                does not depend on x (``_block_flags``).
+#   MODEL_COST_LB(k, F, i, y, ua, ub, v, w, p, t) -> (c_a, c_b): a line in u below
+#                                                MODEL_COST over every u in [ua, ub] at that
+#                                                state, y and v, as its values at ua and ub
+#                                                (feasibility may be ignored: below the finite
+#                                                costs; c_a = c_b: a constant bound; -inf says
+#                                                nothing). Used only when the model has one
+#                                                (``prune``), by the branch-and-bound stage of
+#                                                models whose next y does not depend on x
+#                                                (``_block_flags``, ``_stage_yshared_bb``).
 #   The functions are inlined into the parallel loops: keep them branch-free (selects, no early
 #   returns); an early return in an inlined function stopped a node loop from vectorising.
 #   w = exogenous inputs of stage k (row of W), p = scalar parameters, t = model tables.
@@ -449,6 +451,33 @@ def _row_min(Jn, r, qa, fa, ua, qb, fb, ub, qn, cross):
     return e if e < m else m
 
 
+@njit(cache=True, inline="always")
+def _row_points(Jn, r, qa, fa, ua, qb, fb, ub, qn, cross):
+    """Row r's linear interpolant at (qa, fa) and (qb, fb) (node, fraction; up = 0 on a node)
+    and at node qn when the range between them crosses it (+inf otherwise)."""
+    a = Jn[r, qa]
+    a = a + fa * (Jn[r, qa + ua] - a)
+    b = Jn[r, qb]
+    b = b + fb * (Jn[r, qb + ub] - b)
+    e = Jn[r, qn]
+    e = e if cross else INF
+    return a, b, e
+
+
+@njit(cache=True, inline="always")
+def _pair_floor(m, c, j1, j2, fy_lo, fy_hi):
+    """min(m, c + the smallest of (1 - fy) j1 + fy j2 over fy in [fy_lo, fy_hi]) (linear in fy:
+    at an end; fy = 0 is j1 itself); NaN never wins."""
+    g1 = j1 + fy_lo * (j2 - j1)
+    g1 = j1 if fy_lo == 0.0 else g1
+    g2 = j1 + fy_hi * (j2 - j1)
+    g2 = j1 if fy_hi == 0.0 else g2
+    g1 = c + g1
+    g2 = c + g2
+    m = g1 if g1 < m else m
+    return g2 if g2 < m else m
+
+
 @njit(cache=True, parallel=True)
 def _block_table(k, model, P, T, F, stage, layers, nxt, BTI, BTR, BTF):
     """For ``_block_flags``, per layer m, v index c and block e of CB controls (from ja, within
@@ -514,18 +543,22 @@ def _block_table(k, model, P, T, F, stage, layers, nxt, BTI, BTR, BTF):
 
 
 @njit(cache=True, parallel=True)
-def _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT):
+def _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT, line):
     """The bound pass of the branch and bound of ``_stage_yfix`` (models with MODEL_COST_LB):
     FL[task, c, e, q] = 1 when some node of sub-block q may improve on the probe's value in Jk
     with a control pair of block e (controls ja + e CB .. + CB - 1) and v index c, else 0.
 
-    Per node, the lower bound of a block is MODEL_COST_LB over the block's currents (clipped to
-    the sub-block's admissible range) plus a lower bound of the cost-to-go it reads: the
-    block's next y share one cell of layers (r, r + 1) with fractions in [fy_lo, fy_hi], and the
-    bilinear value (1 - fy) f_r(x) + fy f_r+1(x) is at least (1 - fy) min f_r + fy min f_r+1 over
-    the block's x range, a linear function of fy, smallest at an end of [fy_lo, fy_hi]. A block
-    whose next y spread over two cells of layers, or whose x range spans more than one cell,
-    or a node at the edge of the grid, is flagged without a bound. A flagged block is evaluated
+    Per node, the lower bound of a block (its currents clipped to the sub-block's admissible
+    range j0q..j1q) takes the stage cost's line (MODEL_COST_LB) and the cost-to-go it reads
+    together: the block's next y share one cell of layers (r, r + 1) with fractions in
+    [fy_lo, fy_hi], and the bilinear value (1 - fy) f_r(x) + fy f_r+1(x) is linear in fy, so at
+    each x at least its value at fy_lo or fy_hi. With ``line`` (every row of S affine in U,
+    ``layered.affine_rows``) the transitions lie on one segment in (u, next x), where the line
+    plus a row's interpolant is piecewise linear with one kink at most (the node crossed), so
+    smallest at an end or that node: six candidates (``_pair_floor``). Without ``line`` the
+    line's value at ub alone (a constant). A block whose next y spread over two cells of
+    layers, or whose x range spans more than one cell, or a node at the edge of the grid, is
+    flagged without a bound. A flagged block is evaluated
     in full; the minimum over the rest cannot be below the probe's value, so the cost-to-go is
     the same bit for bit (test). Returns the number of (node, block) bounds evaluated.
     BT = (BTI, BTR, BTF) of ``_block_table``."""
@@ -576,9 +609,6 @@ def _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT):
                 if mixed or mhi - mlo > 1:
                     rlo = uhi + 1
                     rhi = uhi
-                cross = mhi > mlo
-                ua_ = np.uint64(0) if fa == 0.0 else np.uint64(1)
-                ub_ = np.uint64(0) if fb == 0.0 else np.uint64(1)
                 ra = np.uint64(r0)
                 rb = ra + (np.uint64(1) if pair else np.uint64(0))
                 for q in range(nsub):
@@ -597,23 +627,31 @@ def _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT):
                         continue
                     ul = U[j0q]
                     uh = U[j1q]
+                    # the sub-block's controls j0q..j1q: next x from (pa, fa) to (pb, fb), a node
+                    # crossed at parameter tn (within the block's cell: mhi - mlo <= 1)
+                    pa, fa = _split((g0k + S[k, j0q] - g0n) / d)
+                    pb, fb = _split((g0k + S[k, j1q] - g0n) / d)
+                    pn = max(pa, pb)
+                    crs = pn > min(pa, pb)
+                    tn = (pn - (pa + fa)) / ((pb + fb) - (pa + fa)) if crs else 0.0
+                    tn = tn if line else 0.0
+                    ua_ = np.uint64(0) if fa == 0.0 else np.uint64(1)
+                    ub_ = np.uint64(0) if fb == 0.0 else np.uint64(1)
                     hit = 0
                     for i in range(lo, hi + 1):
-                        cl = MODEL_COST_LB(k, F, np.uint64(i), y, ul, uh, v, w, P, T)
-                        qa = np.uint64(ma + i)
-                        qb = np.uint64(mb + i)
-                        qn = np.uint64(mhi + i)
-                        m1 = _row_min(Jn, ra, qa, fa, ua_, qb, fb, ub_, qn, cross)
-                        m2 = _row_min(Jn, rb, qa, fa, ua_, qb, fb, ub_, qn, cross)
-                        c1 = m1 + fy_lo * (m2 - m1)
-                        c1 = m1 if fy_lo == 0.0 else c1
-                        c2 = m1 + fy_hi * (m2 - m1)
-                        c2 = m1 if fy_hi == 0.0 else c2
-                        jl = INF
-                        jl = c1 if c1 < jl else jl
-                        jl = c2 if c2 < jl else jl
-                        lb = cl + jl
-                        thr = Jk[mrow, np.uint64(i)] + PRUNE_RTOL * (abs(cl) + abs(jl))
+                        ca, cb = MODEL_COST_LB(k, F, np.uint64(i), y, ul, uh, v, w, P, T)
+                        ca = ca if line else cb
+                        cn = ca + tn * (cb - ca)
+                        qa = np.uint64(pa + i)
+                        qb = np.uint64(pb + i)
+                        qn = np.uint64(pn + i)
+                        a1, b1, e1 = _row_points(Jn, ra, qa, fa, ua_, qb, fb, ub_, qn, crs)
+                        a2, b2, e2 = _row_points(Jn, rb, qa, fa, ua_, qb, fb, ub_, qn, crs)
+                        lb = INF
+                        lb = _pair_floor(lb, ca, a1, a2, fy_lo, fy_hi)
+                        lb = _pair_floor(lb, cb, b1, b2, fy_lo, fy_hi)
+                        lb = _pair_floor(lb, cn, e1, e2, fy_lo, fy_hi)
+                        thr = Jk[mrow, np.uint64(i)] + PRUNE_RTOL * (abs(cb) + abs(lb - cb))
                         hit += np.int64(1) if lb <= thr else np.int64(0)
                     cnt += hi - lo + 1
                     FL[task, c, e, q] = 1 if hit > 0 else 0
@@ -703,13 +741,14 @@ def _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv, step):
 
 
 @njit(cache=True, parallel=True)
-def _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT):
+def _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT, line):
     """The branch and bound of ``_stage_yshared`` (a shared-cost model with MODEL_COST_LB), after
     its probe (``_stage_yshared`` with step PROBE: Jk and Jv[c] hold the probe's values) and
     ``_block_table``. Per task (block of nodes, v index c) and block e of CB controls: each
-    node's lower bound through the block, as in ``_block_flags`` but with the stage cost's bound
+    node's lower bound through the block, as in ``_block_flags`` but with the stage cost's line
     evaluated once for every layer (it does not depend on y: MODEL_COST_LB at Y0 over the
-    union of the layers' admitted controls, a bound of each layer's own); a sub-block of a layer
+    union UQ[q] of the layers' admitted controls, a line below each layer's own, read at the
+    layer's first and last current and at the node crossed); a sub-block of a layer
     where some node's bound does not exceed the probe's value in Jk is flagged, and the flagged
     ones are evaluated with the stage cost computed once per node and control for all the
     layers flagged. Jv[c] = that minimum merged with the probe's; Jk = the minimum over c. The
@@ -739,7 +778,9 @@ def _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT):
         nsub = (i1 - i0 + SUB - 1) // SUB
         best = np.full((ny, i1 - i0), INF)
         cost = np.empty(i1 - i0)
+        cla = np.empty(i1 - i0)
         clb = np.empty(i1 - i0)
+        UQ = np.empty((nsub, 2))
         JL = np.empty(nsub, dtype=np.int64)
         JH = np.empty(nsub, dtype=np.int64)
         FLc = np.zeros((ny, nsub), dtype=np.int64)   # block e's flags per layer and sub-block
@@ -768,8 +809,12 @@ def _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT):
                     continue
                 ul = U[j0q]
                 uh = U[j1q]
+                UQ[q, 0] = ul
+                UQ[q, 1] = uh
                 for i in range(q0, q1 + 1):
-                    clb[np.uint64(i - i0)] = MODEL_COST_LB(k, F, np.uint64(i), Y0, ul, uh, v, w, P, T)
+                    ca, cb = MODEL_COST_LB(k, F, np.uint64(i), Y0, ul, uh, v, w, P, T)
+                    cla[np.uint64(i - i0)] = ca if line else cb
+                    clb[np.uint64(i - i0)] = cb
             anyf = 0
             for mrow in range(ny):
                 for q in range(nsub):
@@ -795,9 +840,6 @@ def _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT):
                 if mixed or mhi - mlo > 1:
                     rlo = uhi + 1
                     rhi = uhi
-                cross = mhi > mlo
-                ua_ = np.uint64(0) if fa == 0.0 else np.uint64(1)
-                ub_ = np.uint64(0) if fb == 0.0 else np.uint64(1)
                 ra = np.uint64(r0)
                 rb = ra + (np.uint64(1) if pair else np.uint64(0))
                 for q in range(nsub):
@@ -814,23 +856,35 @@ def _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT):
                         FLc[mrow, q] = 1
                         anyf = 1
                         continue
+                    # this layer's controls j0q..j1q: next x from (pa, fa) to (pb, fb), a node
+                    # crossed at parameter tn; the stage cost's line (over the union's
+                    # UQ[q]) at their currents and at the crossing: ca + ka/kb/kn (cb - ca)
+                    pa, fa = _split((g0k + S[k, j0q] - g0n) / d)
+                    pb, fb = _split((g0k + S[k, j1q] - g0n) / d)
+                    pn = max(pa, pb)
+                    crs = pn > min(pa, pb)
+                    tn = (pn - (pa + fa)) / ((pb + fb) - (pa + fa)) if crs else 0.0
+                    du = UQ[q, 1] - UQ[q, 0]
+                    ka = (U[j0q] - UQ[q, 0]) / du if du > 0.0 else 1.0
+                    kb = (U[j1q] - UQ[q, 0]) / du if du > 0.0 else 1.0
+                    kn = ka + tn * (kb - ka)
+                    ua_ = np.uint64(0) if fa == 0.0 else np.uint64(1)
+                    ub_ = np.uint64(0) if fb == 0.0 else np.uint64(1)
                     hit = 0
                     for i in range(lo, hi + 1):
-                        cl = clb[np.uint64(i - i0)]
-                        qa = np.uint64(ma + i)
-                        qb = np.uint64(mb + i)
-                        qn = np.uint64(mhi + i)
-                        m1 = _row_min(Jn, ra, qa, fa, ua_, qb, fb, ub_, qn, cross)
-                        m2 = _row_min(Jn, rb, qa, fa, ua_, qb, fb, ub_, qn, cross)
-                        c1 = m1 + fy_lo * (m2 - m1)
-                        c1 = m1 if fy_lo == 0.0 else c1
-                        c2 = m1 + fy_hi * (m2 - m1)
-                        c2 = m1 if fy_hi == 0.0 else c2
-                        jl = INF
-                        jl = c1 if c1 < jl else jl
-                        jl = c2 if c2 < jl else jl
-                        lb = cl + jl
-                        thr = Jk[mrow, np.uint64(i)] + PRUNE_RTOL * (abs(cl) + abs(jl))
+                        ca = cla[np.uint64(i - i0)]
+                        cb = clb[np.uint64(i - i0)]
+                        dc = cb - ca
+                        qa = np.uint64(pa + i)
+                        qb = np.uint64(pb + i)
+                        qn = np.uint64(pn + i)
+                        a1, b1, e1 = _row_points(Jn, ra, qa, fa, ua_, qb, fb, ub_, qn, crs)
+                        a2, b2, e2 = _row_points(Jn, rb, qa, fa, ua_, qb, fb, ub_, qn, crs)
+                        lb = INF
+                        lb = _pair_floor(lb, ca + ka * dc, a1, a2, fy_lo, fy_hi)
+                        lb = _pair_floor(lb, ca + kb * dc, b1, b2, fy_lo, fy_hi)
+                        lb = _pair_floor(lb, ca + kn * dc, e1, e2, fy_lo, fy_hi)
+                        thr = Jk[mrow, np.uint64(i)] + PRUNE_RTOL * (abs(cb) + abs(lb - cb))
                         hit += np.int64(1) if lb <= thr else np.int64(0)
                     bcnt += hi - lo + 1
                     f = 1 if hit > 0 else 0
@@ -1215,7 +1269,7 @@ def backward(model, P, T, grid, layers, yrange, store, iters, JR, opts, k_lo, k_
     Y0, dy, ny = layers
     YL, YH = yrange
     Jext, BL, BH = store
-    y_edges, resets, yfix, yshared, prune = opts
+    y_edges, resets, yfix, yshared, prune, line = opts
     F = np.empty((nf, n))
     Jk = np.empty((ny, n))
     A = np.full(n, INF)
@@ -1242,14 +1296,14 @@ def backward(model, P, T, grid, layers, yrange, store, iters, JR, opts, k_lo, k_
             total += _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv, PROBE if prune else 1)
             if prune:
                 _block_table(k, model, P, T, F, stage, layers, nxt, BTI, BTR, BTF)
-                tr, nb = _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT)
+                tr, nb = _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT, line)
                 total += tr
                 bounds += nb
         elif yfix:
             total += _stage_yfix(k, model, P, T, F, stage, layers, nxt, Jk, PROBE if prune else 1, FL, False)
             if prune:
                 _block_table(k, model, P, T, F, stage, layers, nxt, BTI, BTR, BTF)
-                bounds += _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT)
+                bounds += _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT, line)
                 total += _stage_yfix(k, model, P, T, F, stage, layers, nxt, Jk, 1, FL, True)
         else:
             total += _stage_general(k, model, P, T, F, stage, layers, nxt, Jk)

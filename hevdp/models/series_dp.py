@@ -33,6 +33,7 @@ from numba import njit
 from ..dp.model import ModelSpec
 
 N_FEATURES = 3
+CHORD_CELLS = 512   # the reach of fuel_rate_chord_table, in cells of the fuel table's power grid
 
 
 class SeriesParams(NamedTuple):
@@ -54,6 +55,7 @@ class SeriesParams(NamedTuple):
     inv_heat_cap: float = 0.0  # thermal: 1 / (battery mass * specific heat), K/J
     inv_cop: float = 0.0   # thermal: 1 / COP of the cooling
     t_idle: float = 0.0    # start/stop: t_idle,min in stages
+    chord_cells: float = CHORD_CELLS  # the reach of the fuel_chord slopes, in fuel table cells
 
 
 class SeriesTables(NamedTuple):
@@ -62,6 +64,7 @@ class SeriesTables(NamedTuple):
     ocv: np.ndarray        # U_oc on a uniform SOC grid over [0, 1], V
     fuel: np.ndarray       # fuel rate on a uniform EGU power grid from 0 (step 1 / fuel_inv_dp), l/s
     fuel_floor: np.ndarray  # thermal: fuel_rate_floor_table(fuel) (one dummy entry otherwise)
+    fuel_chord: np.ndarray  # fuel_rate_chord_table(fuel_floor), slopes l/s per W (as fuel_floor)
     resistance: np.ndarray  # thermal: R_BAT(theta) from rt_y0, step 1 / rt_inv_dy (one dummy entry otherwise)
 
 
@@ -113,6 +116,22 @@ def fuel_rate_floor_table(fuel_table) -> np.ndarray:
     return np.minimum.accumulate(f[::-1])[::-1].copy()
 
 
+def fuel_rate_chord_table(floor_table, fuel_inv_dp: float, cells: int = CHORD_CELLS) -> np.ndarray:
+    """Slopes (l/s per W) below the fuel-rate floor: entry m is the smallest of the slope of
+    cell m and the chords from node m + 1 to the nodes m + 2 .. m + 1 + ``cells``, so the floor
+    lies above the line through its value at any power p of cell m with that slope, for powers
+    up to p + ``cells`` cells (piecewise linear: between nodes above the chords' line, in cell m
+    its own slope). Nonnegative (the floor does not decrease). For ``cost_floor``."""
+    f = np.asarray(floor_table, dtype=float)
+    n = f.size
+    out = np.append(np.diff(f), 0.0)
+    ch = np.full(n, np.inf)
+    for ell in range(1, cells + 1):
+        ch[1:n - ell] = np.minimum(ch[1:n - ell], (f[1 + ell:] - f[1:n - ell]) / ell)
+    out[:n - 1] = np.minimum(out[:n - 1], ch[1:])
+    return np.maximum(out, 0.0) * fuel_inv_dp
+
+
 @njit(cache=True, inline="always")
 def _fuel_rate_floor(pg, p, t):
     """A lower bound of ``_fuel_rate`` at every power >= pg >= 0 (``fuel_rate_floor_table``,
@@ -123,20 +142,32 @@ def _fuel_rate_floor(pg, p, t):
 
 @njit(cache=True, inline="always")
 def cost_floor(ocv, r, pd, ua, ub, p, t):
-    """A lower bound of the stage cost (fuel + current weight, feasibility ignored) over every
+    """A line below the stage cost (fuel + current weight, feasibility ignored) over every
     battery current in [ua, ub] at OCV ``ocv``, resistance ``r`` and DC demand ``pd`` (W) the
-    EGU and battery serve: the battery power P_b = U_oc I - R I^2 is concave, largest at the
-    current of [ua, ub] nearest its peak U_oc / 2R, where the EGU power pd - P_b is smallest;
-    the fuel-rate floor does not decrease with the EGU power; the current weight is smallest at
-    the current nearest 0. For the layered engine's branch and bound (``thermal_cost_lb``,
-    ``gear_cost_lb``). Branch-free (inlined); the peak as ocv times 0.5 / r, so that in a node
-    loop at one resistance the division is done once, not per node (a node's peak may move by
-    an ulp, which moves P_b by far less than the bound test's tolerance)."""
+    EGU and battery serve, as its values (at ua, at ub). At ub: the battery power P_b = U_oc I -
+    R I^2 is concave, largest at the current of [ua, ub] nearest its peak U_oc / 2R, where the
+    EGU power pd - P_b is smallest; the fuel-rate floor does not decrease with the EGU power; the
+    current weight is smallest at the current nearest 0. The line rises towards ua when the
+    peak lies at or beyond ub and the EGU power is positive over [ua, ub]: the EGU power is
+    convex in I, so at least its tangent at ub, pd - P_b(ub) + (ub - I) (U_oc - 2 R ub), and the
+    fuel-rate floor lies above the chord from its value at the smallest power with the slope of
+    ``fuel_rate_chord_table`` (valid over p.chord_cells cells). For the layered engine's branch
+    and bound (``thermal_cost_lb``, ``gear_cost_lb``). Branch-free (inlined); the peak as ocv
+    times 0.5 / r, so that in a node loop at one resistance the division is done once, not per
+    node (a node's peak may move by an ulp, which moves P_b by far less than the bound test's
+    tolerance)."""
     up = min(max(ocv * (0.5 / r), ua), ub)
     pb = ocv * up - r * up * up
     pg = max(pd - pb, 0.0)
     uz = min(max(0.0, ua), ub)
-    return (_fuel_rate_floor(pg, p, t) + p.beta * uz * uz * 1e-5) * p.dt
+    cb = (_fuel_rate_floor(pg, p, t) + p.beta * uz * uz * 1e-5) * p.dt
+    top = t.fuel_floor.shape[0] - 1.000001
+    pos = min(pg * p.fuel_inv_dp, top)
+    m = np.uint64(pos)
+    pa = (pd - (ocv * ua - r * ua * ua)) * p.fuel_inv_dp    # the largest EGU power, in cells
+    ok = (up == ub) & (pg > 0.0) & (pa <= min(pos + p.chord_cells, top))
+    rise = t.fuel_chord[m] * max(ocv - 2.0 * r * ub, 0.0) * (ub - ua) * p.dt
+    return cb + (rise if ok else 0.0), cb
 
 
 @njit(cache=True, inline="always")
@@ -211,9 +242,9 @@ def thermal_cost(k, F, i, y, u, v, w, p, t):
 
 @njit(cache=True, inline="always")
 def thermal_cost_lb(k, F, i, y, ua, ub, v, w, p, t):
-    """A lower bound of ``thermal_cost`` over every current in [ua, ub] (``cost_floor`` at
-    R(theta), the cooling's electrical power added to the demand), for the layered engine's
-    branch and bound."""
+    """A line below ``thermal_cost`` over every current in [ua, ub], its values (at ua, at ub)
+    (``cost_floor`` at R(theta), the cooling's electrical power added to the demand), for the
+    layered engine's branch and bound."""
     return cost_floor(F[0, i], resistance_at(y, p, t), w[0] + v * p.inv_cop, ua, ub, p, t)
 
 
@@ -315,8 +346,8 @@ def gear_cost(k, F, i, y, u, v, w, p, t):
 
 @njit(cache=True, inline="always")
 def gear_cost_lb(k, F, i, y, ua, ub, v, w, p, t):
-    """A lower bound of ``gear_cost`` over every current in [ua, ub] (``cost_floor`` in the
-    demand of gear v), for the layered engine's branch and bound."""
+    """A line below ``gear_cost`` over every current in [ua, ub], its values (at ua, at ub)
+    (``cost_floor`` in the demand of gear v), for the layered engine's branch and bound."""
     g = np.uint64(2) if v > 0.5 else np.uint64(0)
     return cost_floor(F[0, i], p.r, w[g], ua, ub, p, t)
 

@@ -59,8 +59,7 @@ def build_thermal_problem(
     r_tab = bt.resistance_ohm(b.resistance_ohm, np.linspace(t_lo, t_hi, n_rt), activation_energy_J_per_mol)
     P = P._replace(rt_y0=float(t_lo), rt_inv_dy=(n_rt - 1) / (t_hi - t_lo),
                    inv_heat_cap=1.0 / (b.mass_kg * b.specific_heat_J_per_kgK), inv_cop=1.0 / cop)
-    T = T._replace(resistance=np.ascontiguousarray(r_tab, dtype=float),
-                   fuel_floor=sd.fuel_rate_floor_table(T.fuel))   # for thermal_cost_lb
+    T = T._replace(resistance=np.ascontiguousarray(r_tab, dtype=float))
     W, U, S, explain = _common(bus, demand, controls_A, dt_s)
     V = np.asarray(cooling_W, dtype=float)
     ocv = T.ocv

@@ -36,8 +36,9 @@ def series_params(bus: SeriesBus, dt_s: float, beta: float = 0.0, engine_off_at_
         umin=float(b.voltage_min_V), uocmax=float(b.ocv_max_V), dt=float(dt_s), beta=float(beta),
         fuel_zero=0.0 if engine_off_at_zero else float(e.idle_fuel_rate_L_per_s), surplus=float(surplus_W))
     dummy = np.zeros(1)
+    floor = sd.fuel_rate_floor_table(fuel)
     T = sd.SeriesTables(ocv=np.ascontiguousarray(ocv, dtype=float), fuel=np.ascontiguousarray(fuel, dtype=float),
-                        fuel_floor=sd.fuel_rate_floor_table(fuel), resistance=dummy)
+                        fuel_floor=floor, fuel_chord=sd.fuel_rate_chord_table(floor, P.fuel_inv_dp), resistance=dummy)
     return P, T
 
 
