@@ -72,7 +72,7 @@ from numba import njit, prange
 #include template_common
 
 SUB = 32               # nodes per sub-block of the admissible-control ranges (divides BLOCK)
-CB = 8                 # controls per block of the branch-and-bound pass (prune)
+CB = 32                # controls per block of the branch-and-bound pass (prune)
 PROBE = 16             # prune: every PROBE-th control is evaluated first (the upper bound)
 PRUNE_RTOL = 1e-12     # prune: a block is skipped only when its bound exceeds the best value
                        # by this fraction of the bound's terms (far above rounding)
