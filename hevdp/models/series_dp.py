@@ -55,7 +55,7 @@ class SeriesParams(NamedTuple):
     inv_heat_cap: float = 0.0  # thermal: 1 / (battery mass * specific heat), K/J
     inv_cop: float = 0.0   # thermal: 1 / COP of the cooling
     t_idle: float = 0.0    # start/stop: t_idle,min in stages
-    chord_cells: float = CHORD_CELLS  # the reach of the fuel_chord slopes, in fuel table cells
+    chord_cells: float = float(CHORD_CELLS)  # the reach of the fuel_chord slopes, in fuel table cells
 
 
 class SeriesTables(NamedTuple):

@@ -38,7 +38,7 @@ def series_params(bus: SeriesBus, dt_s: float, beta: float = 0.0, engine_off_at_
     dummy = np.zeros(1)
     floor = sd.fuel_rate_floor_table(fuel)
     T = sd.SeriesTables(ocv=np.ascontiguousarray(ocv, dtype=float), fuel=np.ascontiguousarray(fuel, dtype=float),
-                        fuel_floor=floor, fuel_chord=sd.fuel_rate_chord_table(floor, P.fuel_inv_dp), resistance=dummy)
+                        fuel_floor=floor, fuel_chord=sd.fuel_rate_chord_table(floor, P.fuel_inv_dp, int(P.chord_cells)), resistance=dummy)
     return P, T
 
 
