@@ -16,7 +16,7 @@ solver:
   current_step_A: 0.5
   # battery current: the battery's own limits -C_CH..C_DIS x capacity (-3C..12C = -120..480 A at 40 Ah;
   # thesis 10C, 12C needed for the peaks of Manhattan and Braunschweig: docs/models.md)
-  iterations: 3             # thesis: 5; 3 passes (dSOC down to 2.5e-4): about 23-27 s a case on 2 cores (BENCHMARKS.md)
+  iterations: 3             # thesis: 5; 3 passes (dSOC down to 2.5e-4): about 13-20 s a case on 2 cores (BENCHMARKS.md)
   reduction_factor: 0.5
 study:
   kind: thermal

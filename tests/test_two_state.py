@@ -338,7 +338,7 @@ def test_yfix_kernel_equals_generic_kernel_on_toy(threads):
 def test_branch_and_bound_gives_the_same_cost_to_go_on_thermal(bus, braunschweig):
     """The thermal model's stage-cost bound (``thermal_cost_lb``) lets ``_stage_yfix`` skip
     blocks of currents that cannot beat a probe's value: the same cost-to-go, bounds and y
-    limits bit for bit as without it, on a dense current grid (0.5 A: blocks of 8 currents lie
+    limits bit for bit as without it, on a dense current grid (0.5 A: blocks of 32 currents lie
     inside one SOC cell), with fewer transitions evaluated."""
     demand = slice_demand(braunschweig[1], 300, 400)
     p = build_thermal_problem(bus, demand, control_grid(-120.0, 480.0, 0.5), np.array([0.0, 5e3, 10e3]), 2.0,

@@ -69,10 +69,10 @@ class LayeredProblem(BaseProblem):
             and next y from every layer) are evaluated once per state, not once per layer.
             False: the general kernel (the same cost-to-go; for checks).
     cost_lower_bound: use the model's ``cost_lower_bound`` (when it has one, with
-            y_next_independent_of_x and without cost_independent_of_y): a branch and bound
-            per stage: a probe (every 16th u) gives each state an upper bound, blocks of 8
-            controls whose bound (cost bound + the smallest cost-to-go they can read) cannot
-            beat it are skipped, the rest evaluated. The same cost-to-go bit for bit, fewer
+            y_next_independent_of_x): a branch and bound per stage: a probe (every 16th u)
+            gives each state an upper bound, blocks of 32 controls whose bound (the cost's
+            line and the cost-to-go they can read, taken together) cannot beat it are
+            skipped, the rest evaluated. The same cost-to-go bit for bit, fewer
             evaluations (docs/engine.md). Spot-checked. False: no branch and bound.
     control_range: as OneStateProblem.
     exo, x0, x_bounds, x_final, x_final_tol, terminal_weight, explain: ``core.BaseProblem``.
