@@ -435,26 +435,10 @@ def _stage_yfix(k, model, P, T, F, stage, layers, nxt, Jk, step, FL, flags):
 
 
 @njit(cache=True, inline="always")
-def _row_min(Jn, r, qa, fa, ua, qb, fb, ub, qn, cross):
-    """Smallest value of row r's linear interpolant over the x positions between (qa, fa) and
-    (qb, fb) (node, fraction; up = 0 on a node): the two ends and, when the range crosses node
-    qn, that node. +inf when every candidate is infinite or NaN (NaN never wins)."""
-    a = Jn[r, qa]
-    a = a + fa * (Jn[r, qa + ua] - a)
-    b = Jn[r, qb]
-    b = b + fb * (Jn[r, qb + ub] - b)
-    e = Jn[r, qn]
-    e = e if cross else INF
-    m = INF
-    m = a if a < m else m
-    m = b if b < m else m
-    return e if e < m else m
-
-
-@njit(cache=True, inline="always")
 def _row_points(Jn, r, qa, fa, ua, qb, fb, ub, qn, cross):
     """Row r's linear interpolant at (qa, fa) and (qb, fb) (node, fraction; up = 0 on a node)
-    and at node qn when the range between them crosses it (+inf otherwise)."""
+    and at node qn when the range between them crosses it (+inf otherwise): the candidates
+    for its smallest value over the x positions between them."""
     a = Jn[r, qa]
     a = a + fa * (Jn[r, qa + ua] - a)
     b = Jn[r, qb]
