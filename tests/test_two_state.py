@@ -368,8 +368,8 @@ def test_branch_and_bound_without_an_affine_shift_changes_nothing(bus, braunschw
 
 @pytest.mark.parametrize("threads", [1, 2])
 def test_branch_and_bound_gives_the_same_cost_to_go_on_toy(threads):
-    """The same on random toy problems (cost bound: each term at its own minimiser), with the
-    parallel kernels and with one thread: bit-identical cost-to-go and optimum."""
+    """The same on random toy problems (cost bound: a line, the quadratic term by its tangent),
+    with the parallel kernels and with one thread: bit-identical cost-to-go and optimum."""
     old = numba.get_num_threads()
     numba.set_num_threads(min(threads, old))
     try:
