@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import itertools
+import warnings
 from dataclasses import replace
 
 import numba
@@ -360,6 +361,9 @@ def test_branch_and_bound_without_an_affine_shift_changes_nothing(bus, braunschw
     S = np.where(p.shift > 0, 0.95 * p.shift, p.shift)    # charging at 95 % efficiency
     kinked = replace(p, shift=np.ascontiguousarray(S))
     assert not layered.affine_rows(kinked.shift, kinked.controls)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")     # one control: no line, and no division by zero
+        assert not layered.affine_rows(p.shift[:, :1], p.controls[:1])
     grids = StageGrids.full(0.0, 1.0, 0.004, 60)
     fast, slow, _, _ = assert_bound_changes_nothing(kinked, grids, 101)
     with_line = layered.backward_pass(replace(p, cost_lower_bound=True), grids)

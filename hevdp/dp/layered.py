@@ -211,10 +211,12 @@ def _check_promises(problem: LayeredProblem, k, data, samples: int = 16) -> None
 def affine_rows(S: np.ndarray, U: np.ndarray) -> bool:
     """Whether every row of S is an affine function of U (to 1e-12 of its range): then the
     branch and bound may follow a block's controls along one line (``_block_flags``)."""
+    if U.size < 2:
+        return False   # (one control: no block to follow)
     rows = np.unique(S, axis=0) if S.strides[0] else S[:1]
     fit = rows[:, :1] + (U - U[0]) * ((rows[:, -1:] - rows[:, :1]) / (U[-1] - U[0]))
     scale = np.abs(rows[:, -1:] - rows[:, :1]) + np.abs(rows).max(axis=1, keepdims=True)
-    return bool(U.size > 1 and np.all(np.abs(rows - fit) <= 1e-12 * scale))
+    return bool(np.all(np.abs(rows - fit) <= 1e-12 * scale))
 
 
 def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | None = None,
