@@ -7,7 +7,7 @@ import time
 from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from ..errors import ConfigError, InfeasibleError
 from ..models.series import SeriesBus, Signals, balance_residual, evaluate
 from .common import CaseCycle
 from .soc_problem import build_soc_problem, control_grid
+
+if TYPE_CHECKING:   # pandas (and the pyarrow it loads) only where frames are built, as in hevdp.api
+    import pandas as pd
 
 
 def limit_keys(sc: Scenario) -> dict[str, str]:
@@ -93,11 +96,11 @@ class CaseResult:
             "brake_energy_kWh": float(np.sum(self.signals.brake_power_W) * c.dt_s / 3.6e6),
         }
 
-    def trajectory(self) -> "pd.DataFrame":
+    def trajectory(self) -> pd.DataFrame:
         return trajectory_frame(self.cycle, self.signals)
 
 
-def trajectory_frame(cc: CaseCycle, s: Signals) -> "pd.DataFrame":
+def trajectory_frame(cc: CaseCycle, s: Signals) -> pd.DataFrame:
     """The trajectory columns of a case (a DP solution or a causal strategy's simulation)."""
     import pandas as pd   # on use: the solve path does not load it (100 MB with pyarrow)
 
