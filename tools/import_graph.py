@@ -20,7 +20,7 @@ from pathlib import Path
 # modules (errors, limits, resources, threads, vector_width) are below everything
 LAYERS = {
     "benchmarks": 11, "hevdp.cli": 10, "hevdp.report": 9, "hevdp": 8, "hevdp.api": 8,
-    "hevdp.studies": 7, "hevdp.runner": 6, "hevdp.vehicles": 5, "hevdp.causal": 5,
+    "hevdp.studies": 7, "hevdp.runner": 6, "hevdp.vehicles": 5, "hevdp.causal": 5, "hevdp.realtime": 5,
     "hevdp.dp": 4, "hevdp.models": 4, "hevdp.plots": 4,
     "hevdp.config": 2, "hevdp.io": 2, "hevdp.cycles": 2,
     "hevdp.cycle_index": 2, "hevdp.cycle_listing": 2, "hevdp.cycle_definitions": 2,
