@@ -140,3 +140,83 @@ def test_cost_study_groups_equal_its_cases_alone(tmp_path):
         ra, rb = dict(ra, runtime_s=0.0), dict(rb, runtime_s=0.0)
         assert pd.Series(ra).equals(pd.Series(rb))
         assert (ta is None and tb is None) or ta.equals(tb)
+
+
+# --- starts: one problem from several initial states ------------------------------------------
+
+def _starts(bus, braunschweig, starts=(0.85, 0.6, 0.95), stages=300):
+    """The family's problem with a free end from several SOC_0 (the periodic study's case)."""
+    base = replace(_family(bus, braunschweig, stages, betas=(0.0,))[0], x_final=None)
+    return [replace(base, x0=s) for s in starts]
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_starts_pass_equals_each_start_alone(bus, braunschweig, threads):
+    from hevdp.dp.onestate import solve_starts, starts_of
+
+    probs = _starts(bus, braunschweig)
+    assert starts_of(probs) and not family_of(probs)
+    grids = _grids(probs[0])
+    with limit(threads):
+        shared = solve_starts(probs, grids)
+        alone = [solve(p, grids) for p in probs]
+    assert shared is not None and len(shared) == len(probs)
+    for a, b in zip(shared, alone):
+        assert _same_solution(a, b)
+    assert len({s.cost for s in shared}) == len(probs)   # the starts do differ
+
+
+def test_first_pass_of_starts_is_the_first_pass_of_run(bus, braunschweig):
+    from hevdp.dp import run
+
+    probs = _starts(bus, braunschweig, starts=(0.85, 0.6))
+    firsts = first_pass_family(probs, 2e-3)
+    assert firsts is not None
+    for p, f in zip(probs, firsts):
+        a, b = run(p, 2e-3, "idp", 3, 0.5, first=f), run(p, 2e-3, "idp", 3, 0.5)
+        assert len(a.iterations) == 3 and all(_same_solution(x, y) for x, y in zip(a.iterations, b.iterations))
+
+
+def test_a_start_that_fails_is_left_to_its_own_solve(bus, braunschweig):
+    """A start outside the states from which the end can be reached: its member is None (its
+    own solve reports it), the others share the pass; a final band off the grid: no shared
+    pass; problems that differ in more than x0 are no group."""
+    from hevdp.dp.onestate import solve_starts, starts_of
+    from hevdp.errors import InfeasibleError
+
+    probs = [replace(p, x_final=0.85) for p in _starts(bus, braunschweig, starts=(0.85, 0.02))]
+    grids = _grids(probs[0])
+    shared = solve_starts(probs, grids)
+    assert shared is not None and shared[1] is None and _same_solution(shared[0], solve(probs[0], grids))
+    with pytest.raises(InfeasibleError):
+        solve(probs[1], grids)
+    assert solve_starts([replace(p, x_final=0.99) for p in probs], grids) is None
+    assert not starts_of([probs[0], replace(probs[1], params=probs[1].params._replace(beta=0.5))])
+    assert not starts_of(probs[:1])
+
+
+def test_periodic_starts_equal_each_start_alone(tmp_path):
+    """The periodic study's cases of one cycle (SOC_0 swept, free end, the cycle repeated)
+    sharing their full-grid pass give every case, bit for bit, what ``solve_case`` gives it."""
+    import os
+
+    from conftest import braunschweig_head
+    from hevdp.config.loader import load_scenario
+    from hevdp.studies.reference import solve_starts
+    from hevdp.vehicles import build_bus, case_cycle, solve_case
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    ls = load_scenario(os.path.join(root, "configs", "periodic.yaml"), overrides=[
+        f"cycle.name={braunschweig_head(150, tmp_path)}", "solver.soc_step=0.005", "solver.current_step_A=2",
+        "study.repetitions=2"])
+    sc = ls.scenario
+    bus = build_bus(sc.vehicle, ls.base_dir)
+    cc = case_cycle(bus, sc.cycle.names[0], sc.cycle.dt_s, sc.study.repetitions)
+    shared = solve_starts(sc, bus, cc, sc.study.soc0_values)
+    alone = [solve_case(sc, bus, cc, soc0=s, soc_final=sc.study.soc_final) for s in sc.study.soc0_values]
+    assert len(shared) == 3
+    for a, b in zip(shared, alone):
+        timing = {"runtime_s": 0, "compile_s": 0, "transitions_per_s": 0}
+        assert a.summary() | timing == b.summary() | timing
+        assert a.trajectory().equals(b.trajectory())
+        assert all(_same_solution(x, y) for x, y in zip(a.result.iterations, b.result.iterations))

@@ -16,7 +16,8 @@ Entry points:
 * ``solve_idp(problem, dx0, iterations, reduction)``: iterative DP (thesis 4.1.2);
 * ``run(problem, dx, method)``: IDP or one full-grid pass (what the studies call);
 * ``first_pass_family(problems, dx)``: the full-grid pass of problems that differ only in a
-  model parameter, in one backward recursion (``onestate.solve_family``), for ``run(first=)``;
+  model parameter (``onestate.solve_family``) or only in x0 (``onestate.solve_starts``), in one
+  backward recursion, for ``run(first=)``;
 * ``StageGrids``, ``LayerGrid``, ``Solution``, ``IDPResult``: grids and results.
 """
 
@@ -66,9 +67,17 @@ def first_pass_family(problems, dx: float) -> "list[Solution] | None":
     engine's ``solve_family``: problems that differ only in their model's family parameter,
     such as the current weight beta of a cost study); hand each member's pass to
     ``run(..., first=)``. Bit for bit the passes ``run`` would compute. None when they are no
-    such family or the shared pass does not succeed: solve them one by one."""
-    family = getattr(_engine(problems[0]), "solve_family", None) if problems else None
-    if family is None:
+    such family or the shared pass does not succeed: solve them one by one. Problems that
+    differ only in their initial state x0 (the periodic study's SOC_0 values with a free end)
+    share their backward recursion the same way (``onestate.solve_starts``); a member whose
+    reconstruction from its x0 fails is None in the list (solve it alone, which reports it)."""
+    if not problems:
         return None
+    engine = _engine(problems[0])
     lo, hi = problems[0].x_bounds
-    return family(problems, StageGrids.full(lo, hi, dx, problems[0].n_stages))
+    grids = StageGrids.full(lo, hi, dx, problems[0].n_stages)
+    for shared in (getattr(engine, "solve_family", None), getattr(engine, "solve_starts", None)):
+        sols = None if shared is None else shared(problems, grids)
+        if sols is not None:
+            return sols
+    return None

@@ -223,3 +223,50 @@ def solve_family(problems, grids: StageGrids) -> list[Solution] | None:
             return None
         out.append(replace(sol, runtime_s=shared + time.perf_counter() - t1))
     return out
+
+
+# --- starts: one problem from several initial states --------------------------------------------
+
+def starts_of(problems) -> bool:
+    """Whether ``problems`` are one problem from several initial states: two or more one-state
+    problems equal in everything but ``x0`` (model, parameters, tables, controls, increments,
+    exogenous inputs, bounds, final band, control ranges). The backward recursion does not read
+    x0, so ``solve_starts`` runs it once for all of them; the first problem's
+    ``control_range_fn`` and ``explain`` serve all, as for a family."""
+    if len(problems) < 2 or not all(isinstance(p, OneStateProblem) for p in problems):
+        return False
+    p0 = problems[0]
+    return all(p.model == p0.model and all(same_value(getattr(p0, f.name), getattr(p, f.name))
+                                           for f in fields(OneStateProblem)
+                                           if f.compare and f.name not in ("x0", "model"))
+               for p in problems[1:])
+
+
+def solve_starts(problems, grids: StageGrids) -> "list[Solution | None] | None":
+    """One DP pass on ``grids`` for problems that differ only in their initial state
+    (``starts_of``): one backward recursion, then a forward reconstruction from each x0. Each
+    solution is bit for bit the one ``solve`` gives its problem (``solve`` is the same backward
+    pass and the same reconstruction, tests/test_family.py); its ``runtime_s`` is the shared
+    pass's time divided among the problems plus its own reconstruction. None when the problems
+    are no such group or the backward pass fails; a member whose reconstruction fails (no
+    feasible trajectory from its x0) is None in the list: the caller solves that one alone,
+    which reports its error as ``solve`` does."""
+    if not starts_of(problems):
+        return None
+    p0 = problems[0]
+    k, data = ready = prepared(p0, grids)
+    t0 = time.perf_counter()
+    JR = window_control_range(p0, grids)
+    try:
+        Jext, BL, BH, transitions, bad = backward_pass(p0, grids, ready, JR)
+    except InfeasibleError:   # the final band misses the grid: solve says so
+        return None
+    if bad >= 0:
+        return None
+    shared = (time.perf_counter() - t0) / len(problems)
+    out = []
+    for p in problems:
+        t1 = time.perf_counter()
+        sol, _ = _reconstruct(p, grids, k, data, (Jext, BL, BH), JR, transitions)
+        out.append(None if sol is None else replace(sol, runtime_s=shared + time.perf_counter() - t1))
+    return out

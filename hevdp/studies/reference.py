@@ -14,7 +14,7 @@ from ..errors import InfeasibleError
 from ..io.parquet import write_parquet
 from ..runner.cases import Case
 from ..runner.sweep import run_sweep
-from ..vehicles import build_bus, case_cycle, case_setup, solve_case
+from ..vehicles import build_bus, case_cycle, case_setup, solve_case, solve_family_cases
 from ..vehicles.case import resolve_cycles
 from ..vehicles.series.powertrain import evaluate
 from .tail import finish
@@ -103,6 +103,16 @@ def reference_figures(cases: list[Case], summary: pd.DataFrame, out: Path) -> No
         rplots.egu_efficiency_histogram(eff, colors, out / "plots" / "egu_efficiency_histogram.png")
 
 
+def solve_starts(sc, bus, cc, soc0_values: list[float]) -> list:
+    """``solve_case`` of the cycle ``cc`` from each SOC_0 of ``soc0_values`` (the scenario's
+    final SOC; the periodic study's is free): per SOC_0 its result or the ``InfeasibleError`` it
+    raised. With a free end the problems differ only in their initial state, so their IDPs'
+    full-grid passes share one backward recursion (``hevdp.dp.first_pass_family``); the
+    results are bit for bit those of ``solve_case`` one by one."""
+    cases = [(sc.model_copy(update={"study": sc.study.model_copy(update={"soc0": s})}), bus, cc) for s in soc0_values]
+    return solve_family_cases(cases)
+
+
 def run_periodic(ls: LoadedScenario, out: Path, only: list[str] | None, progress: Progress, warn=print,
                  jobs: int | None = None) -> pd.DataFrame:
     """Each cycle repeated ``study.repetitions`` times from each SOC_0, final SOC free (one
@@ -120,9 +130,12 @@ def run_periodic(ls: LoadedScenario, out: Path, only: list[str] | None, progress
         name = cc.name
         per = (cc.cycle.n_samples - 1) // st.repetitions  # stages per repetition
         traj = {}
+        starts = iter(solve_starts(sc, bus, cc, st.soc0_values))
         for soc0 in st.soc0_values:
             try:
-                res = solve_case(sc, bus, cc, soc0=soc0, soc_final=st.soc_final)
+                res = next(starts)
+                if isinstance(res, InfeasibleError):
+                    raise res
             except InfeasibleError as exc:  # e.g. a peak the battery cannot serve from a low SOC
                 warn(f"{name}, SOC0 = {soc0:g}: {exc}")
                 rows.append({"cycle": name, "soc0": soc0, "feasible": False, "reason": str(exc)})

@@ -267,8 +267,9 @@ def solve_case(
 
 def solve_family_cases(cases: list[tuple[Scenario, SeriesBus, CaseCycle]]) -> list:
     """``solve_case`` for cases whose DP problems differ only in the model's family parameter
-    (the cost study's current weight beta): their IDPs' full-grid passes in one backward
-    recursion (``hevdp.dp.first_pass_family``), the later passes per case; bit for bit the
+    (the cost study's current weight beta) or only in the initial SOC (the periodic study's
+    SOC_0 values): their IDPs' full-grid passes in one backward recursion
+    (``hevdp.dp.first_pass_family``), the later passes per case; bit for bit the
     results of ``solve_case`` one by one. Per case its CaseResult or the InfeasibleError it
     raised (cases that are no family, or whose shared pass does not succeed, are solved one
     by one)."""
