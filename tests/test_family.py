@@ -5,6 +5,7 @@ back to solving one by one; the cost study's grouped cases equal its cases run a
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -178,18 +179,23 @@ def test_first_pass_of_starts_is_the_first_pass_of_run(bus, braunschweig):
 
 
 def test_a_start_that_fails_is_left_to_its_own_solve(bus, braunschweig):
-    """A start outside the states from which the end can be reached: its member is None (its
-    own solve reports it), the others share the pass; a final band off the grid: no shared
-    pass; problems that differ in more than x0 are no group."""
+    """A start outside the states from which the end can be reached: its member is the error
+    its own solve raises (and ``run(first=)`` raises it), the others share the pass; a final
+    band off the grid: no shared pass; problems that differ in more than x0 are no group."""
+    from hevdp.dp import run
     from hevdp.dp.onestate import solve_starts, starts_of
     from hevdp.errors import InfeasibleError
 
     probs = [replace(p, x_final=0.85) for p in _starts(bus, braunschweig, starts=(0.85, 0.02))]
     grids = _grids(probs[0])
     shared = solve_starts(probs, grids)
-    assert shared is not None and shared[1] is None and _same_solution(shared[0], solve(probs[0], grids))
-    with pytest.raises(InfeasibleError):
+    assert shared is not None and _same_solution(shared[0], solve(probs[0], grids))
+    with pytest.raises(InfeasibleError) as alone:
         solve(probs[1], grids)
+    assert isinstance(shared[1], InfeasibleError) and str(shared[1]) == str(alone.value)
+    assert (shared[1].stage, shared[1].reason) == (alone.value.stage, alone.value.reason)
+    with pytest.raises(InfeasibleError, match=re.escape(str(alone.value))):
+        run(probs[1], 2e-3, "idp", 3, 0.5, first=shared[1])
     assert solve_starts([replace(p, x_final=0.99) for p in probs], grids) is None
     assert not starts_of([probs[0], replace(probs[1], params=probs[1].params._replace(beta=0.5))])
     assert not starts_of(probs[:1])

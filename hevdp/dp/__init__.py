@@ -69,8 +69,9 @@ def first_pass_family(problems, dx: float) -> "list[Solution] | None":
     ``run(..., first=)``. Bit for bit the passes ``run`` would compute. None when they are no
     such family or the shared pass does not succeed: solve them one by one. Problems that
     differ only in their initial state x0 (the periodic study's SOC_0 values with a free end)
-    share their backward recursion the same way (``onestate.solve_starts``); a member whose
-    reconstruction from its x0 fails is None in the list (solve it alone, which reports it)."""
+    share their backward recursion the same way (``onestate.solve_starts``); a member without
+    a trajectory from its x0 gets the ``InfeasibleError`` its pass raises (``run(first=)``
+    raises it)."""
     if not problems:
         return None
     engine = _engine(problems[0])

@@ -405,7 +405,7 @@ def solve_idp(
     the number of nodes stays the same (so the spacing shrinks by ``reduction`` too). The tube
     is on the shift state x (layers stay fixed). ``solve_fn(problem, grids)``: the one-pass
     solver (default: ``hevdp.dp.solve``, the problem's engine). ``first``: the full-grid pass,
-    when it is solved already (``first_pass_family``)."""
+    when it is solved already (``first_pass_family``), or the error that pass raised."""
     if solve_fn is None:
         from . import solve as solve_fn
     lo, hi = problem.x_bounds
@@ -416,6 +416,8 @@ def solve_idp(
         if it > 0:
             width *= reduction
             grids = StageGrids.tube(sols[-1].x, width, grids.n, lo, hi)
+        if it == 0 and isinstance(first, InfeasibleError):   # the shared pass found none from x0
+            raise first
         sol = first if it == 0 and first is not None else solve_fn(problem, grids)
         sols.append(sol)
         if on_iteration is not None:

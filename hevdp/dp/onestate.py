@@ -242,15 +242,15 @@ def starts_of(problems) -> bool:
                for p in problems[1:])
 
 
-def solve_starts(problems, grids: StageGrids) -> "list[Solution | None] | None":
+def solve_starts(problems, grids: StageGrids) -> "list[Solution | InfeasibleError] | None":
     """One DP pass on ``grids`` for problems that differ only in their initial state
     (``starts_of``): one backward recursion, then a forward reconstruction from each x0. Each
     solution is bit for bit the one ``solve`` gives its problem (``solve`` is the same backward
     pass and the same reconstruction, tests/test_family.py); its ``runtime_s`` is the shared
-    pass's time divided among the problems plus its own reconstruction. None when the problems
-    are no such group or the backward pass fails; a member whose reconstruction fails (no
-    feasible trajectory from its x0) is None in the list: the caller solves that one alone,
-    which reports its error as ``solve`` does."""
+    pass's time divided among the problems plus its own reconstruction. A member without a
+    feasible trajectory from its x0 gets, in place of a solution, the error ``solve`` raises
+    for it (``run(first=)`` raises it). None when the problems are no such group or the
+    backward pass fails: solve them one by one."""
     if not starts_of(problems):
         return None
     p0 = problems[0]
@@ -267,6 +267,10 @@ def solve_starts(problems, grids: StageGrids) -> "list[Solution | None] | None":
     out = []
     for p in problems:
         t1 = time.perf_counter()
-        sol, _ = _reconstruct(p, grids, k, data, (Jext, BL, BH), JR, transitions)
-        out.append(None if sol is None else replace(sol, runtime_s=shared + time.perf_counter() - t1))
+        sol, fail = _reconstruct(p, grids, k, data, (Jext, BL, BH), JR, transitions)
+        if sol is None:   # as solve reports it: the reach from this x0, the stage where it failed
+            reach = k.reach_forward(p.x0, *data, *p.x_bounds)
+            out.append(diagnose(p, reach, fail, True, f"x0 = {p.x0}", f"the final state {p.x_final} ± {p.x_final_tol}"))
+        else:
+            out.append(replace(sol, runtime_s=shared + time.perf_counter() - t1))
     return out
