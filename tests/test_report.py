@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -121,3 +122,20 @@ def test_unknown_study_is_a_clear_error(tmp_path):
     from hevdp.report.build import reproduce
     with pytest.raises(InputError, match="--only bogus: not a study of the report"):
         reproduce(tmp_path, only=["bogus"], log=lambda m: None)
+
+
+def test_report_names_the_machine_and_each_studys_time(tmp_path):
+    """The report's head names the CPU (its model from cpuinfo) and the wall time; the studies'
+    table gives each study's own time."""
+    from hevdp.report.build import StudyRun, machine, study_entries, write_report
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\nmodel name\t: AMD EPYC  7B13 64-Core Processor\n")
+    assert machine(info).startswith(f"{os.cpu_count()} cores (AMD EPYC 7B13 64-Core Processor")
+    assert "cores (" in machine(tmp_path / "absent") and "AVX-512" in machine(tmp_path / "absent")
+    entries = {e["id"]: e for e in study_entries()["studies"]}
+    runs = {"periodic": StudyRun("periodic", ROOT / "configs/periodic.yaml", tmp_path / "periodic", [], status="ok",
+                                 seconds=1234.4, entry=entries["periodic"])}
+    md, _ = write_report(runs, tmp_path / "report", quick=True, wall_s=1500.2)
+    text = md.read_text()
+    assert f"Wall time 1500 s on {machine()}" in text
+    assert re.search(r"\| periodic \| [^|]+ \| `[^`]*` \| ok \| 1234 \|", text)

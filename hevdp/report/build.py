@@ -247,6 +247,29 @@ def _includes(runs: dict[str, StudyRun]) -> list[tuple[str, str]]:
     return out
 
 
+def machine(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """The machine the studies ran on, for the report: cores, the CPU's model name (Linux's
+    ``cpuinfo``, else ``platform``), the LLVM target numba compiles for and whether the host has
+    AVX-512 (the kernels' speed depends on it, ``BENCHMARKS.md``)."""
+    model = ""
+    try:
+        for line in cpuinfo.read_text(errors="replace").splitlines():
+            if line.lower().startswith("model name") and ":" in line:
+                model = " ".join(line.split(":", 1)[1].split())
+                break
+    except OSError:
+        pass
+    model = model or platform.processor() or platform.machine()
+    try:
+        import llvmlite.binding as ll
+        target = ll.get_host_cpu_name()
+        wide = "AVX-512" if "+avx512f" in ll.get_host_cpu_features().flatten().split(",") else "no AVX-512"
+        isa = f", LLVM target {target}, {wide}"
+    except (ImportError, RuntimeError):
+        isa = ""
+    return f"{os.cpu_count()} cores ({model}{isa})"
+
+
 def write_report(runs: dict[str, StudyRun], dest: Path, quick: bool, wall_s: float) -> tuple[Path, Path]:
     """``report.md`` (figures copied beside it) and the self-contained ``report.html``."""
     dest = Path(dest)
@@ -257,8 +280,8 @@ def write_report(runs: dict[str, StudyRun], dest: Path, quick: bool, wall_s: flo
             (f"**Quick mode:** coarse grids and fewer sweep points (`hevdp reproduce --quick`); the values below "
              f"check that every study runs, they are **not** the reproduction. Run `make reproduce` for it." if quick
              else "Full run (`make reproduce`): the scenario files of `configs/` as they are."), "",
-            f"Wall time {wall_s:.0f} s on {os.cpu_count()} cores ({platform.processor() or platform.machine()}); "
-            f"studies resumed from finished cases where unchanged.", "",
+            f"Wall time {wall_s:.0f} s on {machine()}; studies resumed from finished cases where unchanged "
+            f"(each study's own time: the table below).", "",
             "Thesis values: `hevdp/studies/thesis_values.yaml` (read by hand from the thesis; `[withheld]`: the project's "
             "copy withholds the value, ours is shown, nothing is guessed). Reasons for deviations above 2 % are quoted "
             "from the documents named.", ""]
