@@ -39,6 +39,9 @@ from types import ModuleType
 from filelock import FileLock
 
 from ..errors import InputError
+from ..numba_cache import guard_saves
+
+guard_saves()   # before anything is compiled: this module is imported by every engine and model module
 
 _TEMPLATE_DIR = Path(__file__).resolve().parent
 ENTRY_POINTS = ("backward", "backward_family", "forward", "reach_forward")   # called from Python: first call locked
