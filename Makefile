@@ -34,8 +34,11 @@ setup: $(STAMP)
 run: $(STAMP)
 	$(HEVDP) run configs/reference.yaml --force
 
+# two pytest workers (pytest-xdist), a test file each at a time: a fresh clone's kernels compile
+# two at a time (docs/dev/notes.md); TEST_WORKERS=0 runs the suite in one process
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # every study of chapter 6 (hevdp/report/studies.yaml), resumed where done -> results/report/report.{md,html}
 reproduce: $(STAMP)
