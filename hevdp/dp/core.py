@@ -398,7 +398,7 @@ def solve_idp(
     reduction: float = 0.5,
     on_iteration: Callable[[int, Solution], None] | None = None,
     solve_fn: Callable | None = None,
-    first: Solution | None = None,
+    first: "Solution | InfeasibleError | None" = None,
 ) -> IDPResult:
     """Iterative DP (thesis 4.1.2): a full grid of spacing ``dx0``, then ``iterations - 1``
     passes on a tube around the last trajectory whose width shrinks by ``reduction`` while
@@ -427,13 +427,14 @@ def solve_idp(
 
 def run(problem, dx: float, method: str = "idp", iterations: int = 5, reduction: float = 0.5,
         on_iteration: Callable[[int, Solution], None] | None = None,
-        memory_hint: str | None = None, first: Solution | None = None) -> IDPResult:
+        memory_hint: str | None = None, first: "Solution | InfeasibleError | None" = None) -> IDPResult:
     """Solve ``problem`` by IDP (``method="idp"``: ``iterations`` passes, the first on the full
     grid of spacing ``dx`` over ``problem.x_bounds``) or by one DP pass on that grid
     (``"dp"``, which first tries whether the problem fails in its first stages, ``start_fails``:
     a search over sizes solves many problems that do). Refuses a problem whose arrays cannot fit
     in memory before any work (``memory_hint``: what to change, for the message). ``first``:
-    the full-grid pass when it is solved already (``first_pass_family``; IDP only)."""
+    the full-grid pass when it is solved already (``first_pass_family``; IDP only), or the
+    InfeasibleError it raised (raised here)."""
     from . import solve
     from .memory import GENERIC_HINT, check_problem
 

@@ -110,7 +110,7 @@ def run_solver(sc: Scenario, prob, on_iteration=None, method: str | None = None,
     """IDP or one full-grid DP pass (``hevdp.dp.run``) with the scenario's solver settings, for
     either engine, reporting progress to ``pass_progress``. The problem's SOC range is the
     scenario's (study.soc_min .. soc_max). ``first``: the IDP's full-grid pass, solved already
-    (``hevdp.dp.first_pass_family``)."""
+    (``hevdp.dp.first_pass_family``), or the InfeasibleError that pass raised."""
     so = sc.solver
     hint = f"raise solver.soc_step (now {so.soc_step:g}; it sets the state grid) or solver.current_step_A"
     hook = PASS_PROGRESS.get()
