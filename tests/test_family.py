@@ -49,17 +49,24 @@ def _same_solution(a, b):
             and np.array_equal(a.bounds_hi, b.bounds_hi, equal_nan=True) and a.cost_to_go_x0 == b.cost_to_go_x0)
 
 
+def _shared_equals_alone(shared_pass, probs, threads: int) -> list:
+    """``shared_pass(probs, grids)`` on ``threads`` threads: each member's solution bit for bit
+    what ``solve`` gives it alone (returned)."""
+    grids = _grids(probs[0])
+    with limit(threads):
+        shared = shared_pass(probs, grids)
+        alone = [solve(p, grids) for p in probs]
+    assert shared is not None and len(shared) == len(probs)
+    for a, b in zip(shared, alone):
+        assert _same_solution(a, b)
+    return shared
+
+
 @pytest.mark.parametrize("threads", [1, 2])
 def test_family_pass_equals_each_member_alone(bus, braunschweig, threads):
     probs = _family(bus, braunschweig)
     assert family_of(probs)
-    grids = _grids(probs[0])
-    with limit(threads):
-        fam = solve_family(probs, grids)
-        alone = [solve(p, grids) for p in probs]
-    assert fam is not None and len(fam) == len(probs)
-    for a, b in zip(fam, alone):
-        assert _same_solution(a, b)
+    fam = _shared_equals_alone(solve_family, probs, threads)
     costs = [s.cost for s in fam]
     assert costs == sorted(costs) and costs[0] < costs[-1]   # the weight costs something
 
@@ -157,13 +164,7 @@ def test_starts_pass_equals_each_start_alone(bus, braunschweig, threads):
 
     probs = _starts(bus, braunschweig)
     assert starts_of(probs) and not family_of(probs)
-    grids = _grids(probs[0])
-    with limit(threads):
-        shared = solve_starts(probs, grids)
-        alone = [solve(p, grids) for p in probs]
-    assert shared is not None and len(shared) == len(probs)
-    for a, b in zip(shared, alone):
-        assert _same_solution(a, b)
+    shared = _shared_equals_alone(solve_starts, probs, threads)
     assert len({s.cost for s in shared}) == len(probs)   # the starts do differ
 
 
