@@ -209,7 +209,7 @@ def test_periodic_starts_equal_each_start_alone(tmp_path):
 
     from conftest import braunschweig_head
     from hevdp.config.loader import load_scenario
-    from hevdp.studies.reference import solve_starts
+    from hevdp.studies.reference import solve_from_each_start
     from hevdp.vehicles import build_bus, case_cycle, solve_case
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -219,7 +219,7 @@ def test_periodic_starts_equal_each_start_alone(tmp_path):
     sc = ls.scenario
     bus = build_bus(sc.vehicle, ls.base_dir)
     cc = case_cycle(bus, sc.cycle.names[0], sc.cycle.dt_s, sc.study.repetitions)
-    shared = solve_starts(sc, bus, cc, sc.study.soc0_values)
+    shared = solve_from_each_start(sc, bus, cc, sc.study.soc0_values)
     alone = [solve_case(sc, bus, cc, soc0=s, soc_final=sc.study.soc_final) for s in sc.study.soc0_values]
     assert len(shared) == 3
     for a, b in zip(shared, alone):

@@ -93,7 +93,7 @@ def solve(problem: OneStateProblem, grids: StageGrids, screen_start: bool = Fals
     """Backward recursion on ``grids`` and forward reconstruction from ``problem.x0``;
     ``screen_start``: first ``core.screened_reach``."""
     k, data = ready = prepared(problem, grids)
-    start, final = f"x0 = {problem.x0}", f"the final state {problem.x_final} ± {problem.x_final_tol}"
+    start, final = _ends(problem)
     reach_fn = partial(k.reach_forward, problem.x0, *data, *problem.x_bounds)   # the forward reach from x0
     reach = screened_reach(problem, grids, reach_fn, solve, start, final) if screen_start else None
     t0 = time.perf_counter()
@@ -103,6 +103,11 @@ def solve(problem: OneStateProblem, grids: StageGrids, screen_start: bool = Fals
     if sol is None:
         raise diagnose(problem, reach_fn() if reach is None else reach, max(bad, fail), bad < 0, start, final)
     return replace(sol, runtime_s=time.perf_counter() - t0)
+
+
+def _ends(problem: OneStateProblem) -> tuple[str, str]:
+    """The initial and the final state in words, for ``core.diagnose``."""
+    return f"x0 = {problem.x0}", f"the final state {problem.x_final} ± {problem.x_final_tol}"
 
 
 def _reconstruct(problem: OneStateProblem, grids: StageGrids, k, data, store, JR, transitions: int):
@@ -270,7 +275,7 @@ def solve_starts(problems, grids: StageGrids) -> "list[Solution | InfeasibleErro
         sol, fail = _reconstruct(p, grids, k, data, (Jext, BL, BH), JR, transitions)
         if sol is None:   # as solve reports it: the reach from this x0, the stage where it failed
             reach = k.reach_forward(p.x0, *data, *p.x_bounds)
-            out.append(diagnose(p, reach, fail, True, f"x0 = {p.x0}", f"the final state {p.x_final} ± {p.x_final_tol}"))
+            out.append(diagnose(p, reach, fail, True, *_ends(p)))
         else:
             out.append(replace(sol, runtime_s=shared + time.perf_counter() - t1))
     return out

@@ -103,7 +103,7 @@ def reference_figures(cases: list[Case], summary: pd.DataFrame, out: Path) -> No
         rplots.egu_efficiency_histogram(eff, colors, out / "plots" / "egu_efficiency_histogram.png")
 
 
-def solve_starts(sc, bus, cc, soc0_values: list[float]) -> list:
+def solve_from_each_start(sc, bus, cc, soc0_values: list[float]) -> list:
     """``solve_case`` of the cycle ``cc`` from each SOC_0 of ``soc0_values`` (the scenario's
     final SOC; the periodic study's is free): per SOC_0 its result or the ``InfeasibleError`` it
     raised. With a free end the problems differ only in their initial state, so their IDPs'
@@ -130,7 +130,7 @@ def run_periodic(ls: LoadedScenario, out: Path, only: list[str] | None, progress
         name = cc.name
         per = (cc.cycle.n_samples - 1) // st.repetitions  # stages per repetition
         traj = {}
-        starts = iter(solve_starts(sc, bus, cc, st.soc0_values))
+        starts = iter(solve_from_each_start(sc, bus, cc, st.soc0_values))
         for soc0 in st.soc0_values:
             try:
                 res = next(starts)
