@@ -10,7 +10,9 @@ model function (``from hevdp.vehicles.series.dp_model import soc_cost as MODEL_C
 templates share).
 
 The generated file name carries a hash of the generated text and the source files of the
-model's modules, so a change of either produces a fresh module (numba alone does not notice
+model's modules and of every module they import within their own top-level package,
+transitively (``model_sources``: a helper the model inlines from another module of hevdp, a
+constant it reads), so a change of any produces a fresh module (numba alone does not notice
 changes in called functions of other modules).
 
 Trust: the cache folder holds code this process imports (the generated ``.py``, its ``.pyc``)
@@ -24,6 +26,8 @@ and the kernel recompiled, with one warning line (``docs/reliability.md``).
 
 from __future__ import annotations
 
+import ast
+import functools
 import hashlib
 import importlib.util
 import os
@@ -136,11 +140,68 @@ class ModelFunctions:
         return sorted({m for _, m, _ in self.imports()} | {self.module})
 
 
-def _source_digest(module_name: str) -> str:
-    spec = importlib.util.find_spec(module_name)
-    if spec is None or spec.origin is None:
-        raise ImportError(f"model module {module_name!r} not found")
-    return hashlib.sha256(Path(spec.origin).read_bytes()).hexdigest()
+def _module_path(module_name: str) -> Path | None:
+    """The source file of a module (None for a namespace package or a module without one)."""
+    try:
+        spec = importlib.util.find_spec(module_name)
+    except (ImportError, ValueError):
+        return None
+    if spec is None or spec.origin is None or not spec.origin.endswith(".py"):
+        return None
+    return Path(spec.origin)
+
+
+@functools.lru_cache(maxsize=512)
+def _imports_of(digest: str, data: bytes, module_name: str, is_package: bool) -> tuple[str, ...]:
+    """The absolute names a module's top-level statements import (a ``from X import y`` also as
+    ``X.y``, which may be a submodule); memoised on the source's digest, since every solve
+    computes its kernel's name."""
+    package = module_name if is_package else module_name.rpartition(".")[0]
+    names: list[str] = []
+    todo = list(ast.parse(data).body)
+    while todo:
+        node = todo.pop()
+        if isinstance(node, ast.Import):
+            names += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            try:
+                base = importlib.util.resolve_name("." * node.level + (node.module or ""), package) \
+                    if node.level else node.module
+            except (ImportError, ValueError):
+                continue
+            names += [base] + [f"{base}.{a.name}" for a in node.names if a.name != "*"]
+        elif isinstance(node, (ast.If, ast.Try)):   # imports under a guard still run at import
+            todo += [*node.body, *node.orelse, *getattr(node, "finalbody", []),
+                     *(s for h in getattr(node, "handlers", []) for s in h.body)]
+    return tuple(names)
+
+
+def model_sources(modules: list[str]) -> dict[str, str]:
+    """Module name -> sha256 of its source, for the model's ``modules`` and every module they
+    import at their top level within their own top-level package (for hevdp's models: within
+    hevdp), transitively. A kernel inlines the model's functions and the helpers they call and
+    freezes the globals they read, from whichever of these modules they come."""
+    out: dict[str, str] = {}
+    todo = list(modules)
+    roots = {m.partition(".")[0] for m in modules}
+    while todo:
+        name = todo.pop()
+        if name in out or name.partition(".")[0] not in roots:
+            continue
+        path = _module_path(name)
+        if path is None:
+            if name in modules:
+                raise ImportError(f"model module {name!r} not found")
+            continue
+        data = path.read_bytes()
+        out[name] = hashlib.sha256(data).hexdigest()
+        todo += _imports_of(out[name], data, name, path.name == "__init__.py")
+    return out
+
+
+def kernel_sources(model: ModelFunctions) -> str:
+    """What of the model's code a kernel's name covers (``model_sources``), as one text."""
+    return "".join(f"{name}:{digest}\n" for name, digest in sorted(model_sources(model.modules()).items()))
 
 
 INCLUDE_IMPORTS = "#include model imports"
@@ -168,7 +229,17 @@ def generate(template: str, model: ModelFunctions) -> str:
 def load_kernels(template: str, model: ModelFunctions) -> ModuleType:
     """Import (generating it first when needed) the kernel module of ``template`` bound to ``model``."""
     src = generate(template, model)
-    return load_source(template, src, "".join(_source_digest(m) for m in model.modules()))
+    return load_source(template, src, kernel_sources(model))
+
+
+def kernel_name(template: str, model: ModelFunctions) -> str:
+    """The name of the kernel module ``load_kernels`` imports for ``template`` and ``model``
+    (nothing generated, written or compiled)."""
+    return _module_name(template, generate(template, model), kernel_sources(model))
+
+
+def _module_name(template: str, src: str, sources: str) -> str:
+    return f"hevdp_kernel_{template}_{hashlib.sha256((src + sources).encode()).hexdigest()[:16]}"
 
 
 def load_source(template: str, src: str, sources: str = "") -> ModuleType:
@@ -176,8 +247,7 @@ def load_source(template: str, src: str, sources: str = "") -> ModuleType:
     kernel cache first when needed); ``sources``: digests of the modules it imports, part of its
     name. ``load_kernels`` for a generated text; a text that holds the model's code itself (a
     step function from ``__main__``, ``hevdp.dp.general``) comes here directly."""
-    digest = hashlib.sha256((src + sources).encode()).hexdigest()[:16]
-    mod_name = f"hevdp_kernel_{template}_{digest}"
+    mod_name = _module_name(template, src, sources)
     folder = checked_cache_dir()
     if mod_name in _LOADED:
         return _LOADED[mod_name]
