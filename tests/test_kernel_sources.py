@@ -41,6 +41,11 @@ def test_editing_an_imported_helper_module_changes_the_kernel_name(tmp_path, mon
     assert codegen.kernel_name("template_onestate", fns) not in (before, after)
 
 
+def test_the_buses_kernels_cover_the_shared_ocv_helper():
+    for model in ("hevdp.vehicles.series.dp_model", "hevdp.vehicles.parallel.dp_model"):
+        assert "hevdp.vehicles.ocv_table" in codegen.model_sources([model])
+
+
 def test_the_kernel_name_is_the_name_load_kernels_imports():
     fns = toy.MODEL.functions(False)
     assert codegen.load_kernels("template_onestate", fns).__name__ == codegen.kernel_name("template_onestate", fns)

@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit
 
 from ...dp.model import ModelSpec
+from ..ocv_table import ocv_at
 
 N_FEATURES = 3
 OCV_TABLE_POINTS = 2001
@@ -62,21 +63,9 @@ class ParallelTables(NamedTuple):
     layer_engine: np.ndarray  # (C,) int64: engine of table c: 0 off, 1 on; -1: runs when it must
 
 
-@njit(cache=True, inline="always")
-def _ocv(x, p, t):
-    n = t.ocv.shape[0]
-    pos = x * (n - 1)
-    if pos <= 0.0:
-        return t.ocv[0]
-    if pos >= n - 1:
-        return t.ocv[n - 1]
-    m = int(pos)
-    return t.ocv[m] + (pos - m) * (t.ocv[m + 1] - t.ocv[m])
-
-
 @njit(cache=True)
 def features(x, p, t, out):
-    u = _ocv(x, p, t)
+    u = ocv_at(x, t)
     r = p.r
     out[0] = u
     out[1] = -min(p.imax_ch, max((p.uocmax - u) / r, 0.0))

@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from ...dp.model import ModelSpec
+from ..ocv_table import ocv_at
 
 N_FEATURES = 3
 CHORD_CELLS = 512   # the reach of fuel_rate_chord_table, in cells of the fuel table's power grid
@@ -68,21 +69,9 @@ class SeriesTables(NamedTuple):
     resistance: np.ndarray  # thermal: R_BAT(theta) from rt_y0, step 1 / rt_inv_dy (one dummy entry otherwise)
 
 
-@njit(cache=True, inline="always")
-def _ocv(x, p, t):
-    n = t.ocv.shape[0]
-    pos = x * (n - 1)
-    if pos <= 0.0:
-        return t.ocv[0]
-    if pos >= n - 1:
-        return t.ocv[n - 1]
-    m = int(pos)
-    return t.ocv[m] + (pos - m) * (t.ocv[m + 1] - t.ocv[m])
-
-
 @njit(cache=True)
 def soc_features(x, p, t, out):
-    u = _ocv(x, p, t)
+    u = ocv_at(x, t)
     r = p.r
     out[0] = u
     out[1] = -min(p.imax_ch, max((p.uocmax - u) / r, 0.0))
