@@ -14,9 +14,9 @@ import pandas as pd
 from ..config.loader import LoadedScenario, load_scenario_data
 from ..errors import InfeasibleError, VehicleCannotFollowCycle
 from ..io.parquet import write_parquet
-from ..io.text import write_text_atomic
 from ..vehicles import build_bus, case_cycle, solve_case
 from ..vehicles.case import resolve_cycles
+from .tail import finish
 
 
 def vehicle_scenario(ls: LoadedScenario, vehicle_file: str) -> LoadedScenario:
@@ -132,9 +132,14 @@ def run_architectures(ls: LoadedScenario, out: Path, only, progress, warn=print,
             write_parquet(pd.DataFrame(rows), out / "summary.parquet", ls.to_yaml())   # after each run
     df = pd.DataFrame(rows)
     write_parquet(df, out / "summary.parquet", ls.to_yaml())
-    text = comparison_table(df)
-    write_text_atomic(out / "tables" / "architectures.md", text)
-    write_text_atomic(out / "answer.md", text)
-    if sc.output.plots and df["feasible"].any():
-        comparison_figure(df, out / "plots" / "architectures.png")
-    return df
+
+    def files() -> dict[str, str]:
+        text = comparison_table(df)
+        return {"tables/architectures.md": text, "answer.md": text}
+
+    def plots() -> None:
+        if df["feasible"].any():
+            comparison_figure(df, out / "plots" / "architectures.png")
+
+    # an infeasible vehicle is a row of the table, not a failure of the study
+    return finish(ls, out, [], df, [], files=files, plots=plots)

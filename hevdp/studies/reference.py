@@ -115,6 +115,7 @@ def run_periodic(ls: LoadedScenario, out: Path, only: list[str] | None, progress
     rows = []
     total = len(names) * len(st.soc0_values)
     done = 0
+    figures = []   # per cycle: its SOC trajectories, the cycle's name and its time and speed
     for name in names:
         cc = case_cycle(bus, name, sc.cycle.dt_s, st.repetitions)
         name = cc.name
@@ -137,10 +138,15 @@ def run_periodic(ls: LoadedScenario, out: Path, only: list[str] | None, progress
             traj[soc0] = (cc.cycle.time_s[: x.size], x)
             done += 1
             progress(f"{name}: SOC0 = {soc0:g} -> SOC after {st.repetitions} repetitions {ends[-1]:.4f}", done / total)
-        if sc.output.plots:
-            from ..plots import reference as rplots
-            from ..plots import style
-            t = cc.cycle.time_s
-            rplots.periodic(traj, name, out / "plots" / f"periodic_{style.slug(name)}.png", (t, cc.cycle.speed_mps[: t.size] * 3.6))
+        t = cc.cycle.time_s
+        figures.append((traj, name, (t, cc.cycle.speed_mps[: t.size] * 3.6)))
         write_parquet(pd.DataFrame(rows), out / "summary.parquet", yaml_text)  # after each cycle
-    return pd.DataFrame(rows)
+
+    def plots() -> None:
+        from ..plots import reference as rplots
+        from ..plots import style
+        for traj, name, speed in figures:
+            rplots.periodic(traj, name, out / "plots" / f"periodic_{style.slug(name)}.png", speed)
+
+    # a start the battery cannot serve is a row (feasible false), not a failure of the study
+    return finish(ls, out, [], pd.DataFrame(rows), [], plots=plots)
