@@ -19,7 +19,10 @@ help:
 	@echo "make reproduce-quick  the same on coarse grids (minutes) -> results/quick/report/"
 
 # Each study target owns its results folder: --force replaces a folder of an older version of
-# the scenario atomically (an unchanged scenario resumes; docs/reliability.md).
+# the scenario atomically (an unchanged scenario resumes; docs/reliability.md). $(TABLES): the
+# study writes its tables into results/tables/ too, under the thesis tables' names, once every
+# case has finished (output.tables_dir).
+TABLES := --set output.tables_dir=results/tables
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -72,49 +75,40 @@ periodic: $(STAMP)
 
 # Tables 6.9-6.14 (+ Appendix C) and Figs. 6.20-6.23; an interrupted run resumes where it stopped
 cost: $(STAMP)
-	$(HEVDP) run configs/cost_optimal.yaml --out results/cost_optimal --force
-	@$(MAKE) --no-print-directory cost-tables
+	$(HEVDP) run configs/cost_optimal.yaml --out results/cost_optimal --force $(TABLES)
 
 # minimum EGU power over battery capacity (thesis 6.2, Fig. 6.5/6.6, Pareto table)
 sizing: $(STAMP)
-	$(HEVDP) run configs/sizing_sources.yaml --out results/sizing_sources --force
-	@mkdir -p results/tables && cp results/sizing_sources/tables/*.md results/tables/
+	$(HEVDP) run configs/sizing_sources.yaml --out results/sizing_sources --force $(TABLES)
 
 # minimum S2 / S1 torques of the traction motors (thesis 6.3.2, Table 6.5, Fig. 6.13)
 sizing-motors: $(STAMP)
-	$(HEVDP) run configs/sizing_motors.yaml --out results/sizing_motors --force
-	$(HEVDP) run configs/sizing_motors_gears.yaml --out results/sizing_motors_gears --force
-	@mkdir -p results/tables && cp results/sizing_motors/tables/*.md results/sizing_motors_gears/tables/second_gear.md results/tables/
+	$(HEVDP) run configs/sizing_motors.yaml --out results/sizing_motors --force $(TABLES)
+	$(HEVDP) run configs/sizing_motors_gears.yaml --out results/sizing_motors_gears --force $(TABLES)
 
 # motor sizes with the 51 F supercap (Table 6.7) and with the smallest supercap (Table 6.8)
 sizing-supercap: $(STAMP)
-	$(HEVDP) run configs/sizing_motors_supercap.yaml --out results/sizing_motors_supercap --force
-	$(HEVDP) run configs/sizing_motors_supercap_min.yaml --out results/sizing_motors_supercap_min --force
-	@mkdir -p results/tables && cp results/sizing_motors_supercap/tables/table_6_5.md results/tables/table_6_7.md \
-	  && cp results/sizing_motors_supercap_min/tables/table_6_5.md results/tables/table_6_8.md
+	$(HEVDP) run configs/sizing_motors_supercap.yaml --out results/sizing_motors_supercap --force $(TABLES)
+	$(HEVDP) run configs/sizing_motors_supercap_min.yaml --out results/sizing_motors_supercap_min --force $(TABLES)
 
 # SOC x battery temperature, cooling power as a second control (Table 6.15, Fig. 6.27)
 thermal: $(STAMP)
-	$(HEVDP) run configs/thermal.yaml --out results/thermal --force
-	@mkdir -p results/tables && cp results/thermal/tables/*.md results/tables/
+	$(HEVDP) run configs/thermal.yaml --out results/thermal --force $(TABLES)
 
 # SOC x engine state of Table 6.16, minimum idle time swept (Figs. 6.29, 6.30, table)
 start-stop: $(STAMP)
-	$(HEVDP) run configs/start_stop.yaml --out results/start_stop --force
-	@mkdir -p results/tables && cp results/start_stop/tables/*.md results/tables/
+	$(HEVDP) run configs/start_stop.yaml --out results/start_stop --force $(TABLES)
 
 # thermostat, power follower, ECMS, A-ECMS against the DP optimum (thesis ch. 3, docs/causal.md),
 # on the series, fuel-cell and parallel buses
 causal: $(STAMP)
-	$(HEVDP) run configs/causal.yaml --out results/causal --force
-	$(HEVDP) run configs/causal_fuelcell.yaml --out results/causal_fuelcell --force
-	$(HEVDP) run configs/causal_parallel.yaml --out results/causal_parallel --force
-	@mkdir -p results/tables && cp results/causal/tables/causal.md results/tables/ \
-	  && cp results/causal_fuelcell/tables/causal.md results/tables/causal_fuelcell.md \
-	  && cp results/causal_parallel/tables/causal.md results/tables/causal_parallel.md
+	$(HEVDP) run configs/causal.yaml --out results/causal --force $(TABLES)
+	$(HEVDP) run configs/causal_fuelcell.yaml --out results/causal_fuelcell --force $(TABLES)
+	$(HEVDP) run configs/causal_parallel.yaml --out results/causal_parallel --force $(TABLES)
 
-cost-tables:
-	@mkdir -p results/tables && cp results/cost_optimal/tables/*.md results/tables/ && echo "tables -> results/tables/"
+# the tables of a finished cost run into results/tables/ again (resumed: no case is solved again)
+cost-tables: $(STAMP)
+	$(HEVDP) run configs/cost_optimal.yaml --out results/cost_optimal $(TABLES)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

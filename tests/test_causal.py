@@ -229,7 +229,8 @@ def test_study_writes_summary_table_and_plots(tmp_path):
     np.savetxt(p, c, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
     out = tmp_path / "out"
     sets = [f"cycle.name={p}", "solver.soc_step=0.005", "solver.current_step_A=10", "solver.iterations=1",
-            "study.causal.strategies=[thermostat,ecms_const,aecms]", "study.causal.aecms.train_cycles=null"]
+            "study.causal.strategies=[thermostat,ecms_const,aecms]", "study.causal.aecms.train_cycles=null",
+            f"output.tables_dir={tmp_path / 'shared'}"]   # as the Makefile's targets: results/tables
     r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/causal.yaml", "--out", str(out), "--quiet",
                         *[a for s in sets for a in ("--set", s)]], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
@@ -242,6 +243,7 @@ def test_study_writes_summary_table_and_plots(tmp_path):
     assert list(s["strategy"]) == ["dp_optimum", "thermostat", "ecms_const", "aecms:bs120"]
     assert (s["real_time_factor"].iloc[1:] > 100).all()
     assert "| series | bs120 | thermostat |" in (out / "tables" / "causal.md").read_text()
+    assert (tmp_path / "shared" / "causal.md").read_text() == (out / "tables" / "causal.md").read_text()
     for f in ("soc_bs120.png", "s_bs120.png", "fuel_gap.png"):
         assert (out / "plots" / f).stat().st_size > 1000
     traj = pd.read_parquet(out / "cases" / f"case={s['case_id'].iloc[0]}" / "part.parquet")

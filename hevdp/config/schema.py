@@ -627,6 +627,10 @@ class OutputConfig(_Strict):
     figure_formats: list[Literal["png", "pdf", "svg"]] = Field(
         ["png", "pdf"], description="formats of every figure; PNG is always written (the report embeds it)")
     plots: bool = Field(True, description="write PNG figures")
+    tables_dir: str | None = Field(
+        None, description="a folder that also receives the study's tables (tables/*.md) once every case has "
+                          "finished, each under the name of the thesis table it stands for (e.g. results/tables; "
+                          "relative to the working directory)")
 
 
 NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$"

@@ -250,7 +250,9 @@ def run_causal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: 
         cplots.causal_figures(summary.assign(label=labels), _traces(cases, summary, out), out / "plots")
 
     progress("done", 1.0)
-    return finish(ls, out, cases, summary, failures, files=files, plots=plots)
+    arch = sc.vehicle.architecture   # in output.tables_dir beside the other buses' tables
+    return finish(ls, out, cases, summary, failures, files=files, plots=plots,
+                  shared_tables={"causal.md": "causal.md" if arch == "series" else f"causal_{arch}.md"})
 
 
 def _traces(cases: list[Case], summary: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:

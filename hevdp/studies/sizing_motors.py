@@ -324,4 +324,16 @@ def run_sizing_motors(ls: LoadedScenario, out: Path, only, progress, warn=print,
         if summary["gear2_factor"].nunique() > 1:
             mplots.figures_6_14_6_15(summary, out / "plots")
 
-    return finish(ls, out, cases, summary, failures, files=files, plots=plots)
+    return finish(ls, out, cases, summary, failures, files=files, plots=plots,
+                  shared_tables=shared_tables(ls.scenario, summary))
+
+
+def shared_tables(sc: Scenario, summary: pd.DataFrame) -> dict[str, str]:
+    """The thesis table a run stands for (``output.tables_dir``): Table 6.5, with the 51 F
+    supercap Table 6.7, with the smallest supercap Table 6.8; a run over several second-gear
+    factors gives the second-gear table (its Table 6.5 rows are not the thesis's)."""
+    if not summary.empty and summary["gear2_factor"].nunique() > 1:
+        return {"second_gear.md": "second_gear.md"}
+    if sc.vehicle.storage == "supercap":
+        return {"table_6_5.md": "table_6_8.md" if sc.study.motors.min_capacitance else "table_6_7.md"}
+    return {"table_6_5.md": "table_6_5.md"}
