@@ -36,7 +36,7 @@ from ..vehicles.series.multistate import build_gear_problem, select_demand, solv
 from ..vehicles.series.powertrain import TractionDemand, traction_demand
 from ..vehicles.series.problems import CaseResult, solve_case
 from ..vehicles.soc import controls_for
-from .search import smallest_feasible
+from .search import Verdict, fixed_point, smallest_feasible
 from .tail import finish
 
 
@@ -91,9 +91,9 @@ def solve_sized(sc: Scenario, base_dir: Path, m_max: float, m_cont: float) -> Ca
     u_nom = s2.vehicle.motor.nominal_voltage_V
     in_dp = z.voltage_dependent and len(ratios) == 1
     trac = traction_demand(bus, kin).wheel_power_W > 0 if in_dp else None
-    ratio: float | np.ndarray = 1.0
-    res = None
-    for _ in range(z.voltage_iterations if z.voltage_dependent else 1):
+
+    def solve_at(ratio: float | np.ndarray) -> CaseResult | None:
+        """The DP with the envelope at the voltage ratio U / U_nom (per stage)."""
         vmin = None
         if in_dp:   # traction: the envelope at any voltage here, the voltage floor in the DP
             demands = [traction_demand(bus, kin, voltage_ratio=np.where(trac, bus.motor.unlimited_voltage_ratio, ratio))]
@@ -104,26 +104,29 @@ def solve_sized(sc: Scenario, base_dir: Path, m_max: float, m_cont: float) -> Ca
         if np.all([d.infeasible for d in demands], axis=0).any():
             return None
         try:
-            res = solve_case(s2, bus, CaseCycle(c.name, c, demands[0]), min_voltage_V=vmin) if len(demands) == 1 \
+            return solve_case(s2, bus, CaseCycle(c.name, c, demands[0]), min_voltage_V=vmin) if len(demands) == 1 \
                 else _solve_gears(s2, bus, c, demands)
         except InfeasibleError:
             return None
-        if not z.voltage_dependent:
-            return res
-        ratio = res.signals.battery_voltage_V / u_nom
-        # the trajectory must fit the envelope at its own voltages in the gear it uses (in the
-        # DP variant it does by construction, up to 1 mV of the DP's OCV table)
-        tol = VOLTAGE_CHECK_TOL_V / u_nom if in_dp else 0.0
+
+    if not z.voltage_dependent:
+        return solve_at(1.0)
+    # the trajectory must fit the envelope at its own voltages in the gear it uses (in the DP
+    # variant it does by construction, up to 1 mV of the DP's OCV table)
+    tol = VOLTAGE_CHECK_TOL_V / u_nom if in_dp else 0.0
+
+    def verdict(res: CaseResult, ratio: np.ndarray) -> Verdict:
         check = [traction_demand(bus, kin, gear_ratio=g, voltage_ratio=ratio + tol) for g in ratios]
         fits = check[0] if len(check) == 1 else select_demand(check, res.gear)
         if fits.infeasible.any():
-            if in_dp:
-                return None
-            continue
-        if not in_dp or _brakes_within(res, fits):
-            return res
-    # in the DP variant only the recuperation limit (optional braking energy) is not converged
-    return res if in_dp else None
+            return Verdict.REJECT if in_dp else Verdict.AGAIN
+        return Verdict.ACCEPT if not in_dp or _brakes_within(res, fits) else Verdict.AGAIN
+
+    # in the DP variant only the recuperation limit (optional braking energy) may not converge:
+    # its last solution stands
+    res, _ = fixed_point(solve_at, lambda r: r.signals.battery_voltage_V / u_nom, verdict, 1.0,
+                         z.voltage_iterations, keep_last=in_dp)
+    return res
 
 
 def _brakes_within(res: CaseResult, own: TractionDemand) -> bool:
