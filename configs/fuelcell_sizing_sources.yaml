@@ -24,8 +24,8 @@ study:
   soc0: 0.85
   soc_final: 0.85
   sizing:
-    egu_power_min_kW: 10     # the fuel cell's net power (the key is the series bus's name)
-    egu_power_max_kW: 300
+    source_power_min_kW: 10     # the fuel cell's net power
+    source_power_max_kW: 300
     tolerance_kW: 2
 sweep:
   vehicle.battery.capacity_Ah: [20, 40, 80, 150]

@@ -20,10 +20,10 @@ study:
   soc0: 0.85
   soc_final: 0.85
   sizing:
-    egu_power_min_kW: 1
-    egu_power_max_kW: 600
+    source_power_min_kW: 1
+    source_power_max_kW: 600
     tolerance_kW: 0.5
-    egu_price_EUR_per_kW: 100
+    source_price_EUR_per_kW: 100
     battery_price_EUR_per_kWh: 500
 sweep:
   vehicle.battery.capacity_Ah: [10, 20, 30, 40, 60, 80, 100, 120, 150]

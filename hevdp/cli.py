@@ -21,7 +21,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from . import __version__, cycles as cyc
-from .errors import EnvironmentFailure, InputError, Interrupted
+from .errors import EnvironmentFailure, HevdpWarning, InputError, Interrupted
 from .vehicles.compile_ahead import COMPILED
 
 
@@ -352,11 +352,27 @@ def _options(_version: bool = typer.Option(False, "--version", callback=_print_v
     """Globally optimal energy management of hybrid electric vehicles by dynamic programming."""
 
 
+def _notices_as_warning_lines() -> None:
+    """hevdp's own notices (``HevdpWarning``, e.g. a deprecated scenario key) as one
+    ``warning:`` line each, as the study's notices; other warnings as Python prints them."""
+    import warnings
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, HevdpWarning):
+            err.print(f"[yellow]warning:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+
+
 def main() -> None:
     """Entry point: exit 0 done, 2 bad input, 3 infeasible, 4 environment (disk, memory),
     130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP (docs/reliability.md)."""
     from . import environment, signals
     signals.install()   # SIGTERM (scancel, kill) and SIGHUP (a closed terminal) as Ctrl-C
+    _notices_as_warning_lines()
     try:
         environment.check_process()   # a deleted working folder, NUMBA_NUM_THREADS=0, ...
         rc = app(standalone_mode=False)

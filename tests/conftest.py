@@ -132,14 +132,14 @@ def check_source_sizing(ls, source_key: str) -> tuple[float, float, int]:
     bracket and is feasible with the same fuel, one tolerance below is not. Returns (size kW,
     fuel, DP runs)."""
     from hevdp.config.loader import apply_overrides
-    from hevdp.studies.sizing_sources import _feasible, min_source_power as min_egu_power
+    from hevdp.studies.sizing_sources import _feasible, min_source_power
     from hevdp.vehicles import architecture_of
 
     sc = apply_overrides(ls.scenario, {"study.kind": "sizing_sources", "vehicle.battery.capacity_Ah": 20,
-                                       "study.sizing.egu_power_min_kW": 5, "study.sizing.egu_power_max_kW": 300,
+                                       "study.sizing.source_power_min_kW": 5, "study.sizing.source_power_max_kW": 300,
                                        "study.sizing.tolerance_kW": 2})
     assert architecture_of(sc.vehicle).source_power_key == source_key
-    p, fuel, runs = min_egu_power(sc, ls.base_dir)
+    p, fuel, runs = min_source_power(sc, ls.base_dir)
     assert 5 < p < 300 and np.isfinite(fuel) and runs > 3
     ok, f = _feasible(sc, ls.base_dir, p)
     assert ok and f == pytest.approx(fuel, rel=1e-12)

@@ -225,7 +225,7 @@ def test_sizing_case_when_the_vehicle_files_fuel_cell_is_too_small(tmp_path):
            "cycle": {"name": str(cut(tmp_path, 0, 30))},
            "solver": {"method": "dp", "soc_step": 0.01, "current_step_C": 0.25},
            "study": {"kind": "sizing_sources", "soc0": 0.85, "soc_final": 0.85,
-                     "sizing": {"egu_power_min_kW": 5, "egu_power_max_kW": 300, "tolerance_kW": 2}}}
+                     "sizing": {"source_power_min_kW": 5, "source_power_max_kW": 300, "tolerance_kW": 2}}}
     ls = load_scenario_data(raw, ROOT / "configs" / "x.yaml")
     with pytest.raises(VehicleCannotFollowCycle, match="time step 14"):
         case_setup(ls.scenario, ls.base_dir)

@@ -16,7 +16,7 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError
 from ..resources import bundled, bundled_config, list_bundled_configs, reference_vehicle_path
-from .schema import ARCHITECTURES, Scenario, VehicleConfig, deep_merge, vehicle_model
+from .schema import ARCHITECTURES, Scenario, VehicleConfig, current_key, deep_merge, vehicle_model
 
 
 @dataclass(frozen=True)
@@ -187,6 +187,10 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 
 def set_dotted(data: dict, parts: list[str], value: Any, origin: str) -> None:
+    key = ".".join(parts)
+    current = current_key(key)
+    if current != key:   # a renamed key sets its current name
+        parts = current.split(".")
     node = data
     for p in parts[:-1]:
         nxt = node.get(p)

@@ -6,12 +6,13 @@ from __future__ import annotations
 import copy
 import re
 from functools import lru_cache
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal, Union
 
 import yaml
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 
+from ..errors import warn_user
 from .studies import KINDS
 
 
@@ -409,20 +410,67 @@ class CostStudyConfig(_Strict):
         return v
 
 
-class SizingConfig(_Strict):
-    """Sizing of the energy sources (thesis 6.2): bisection on P_EGU,max for feasibility."""
+_WARNED: set[str] = set()   # old keys already warned about in this process (a sweep re-validates each case)
 
-    egu_power_min_kW: float = Field(1.0, gt=0, description="lower end of the bisection bracket, kW")
-    egu_power_max_kW: float = Field(600.0, gt=0, description="upper end of the bisection bracket, kW")
-    tolerance_kW: float = Field(0.5, gt=0, le=50, description="bisection tolerance on P_EGU,max, kW")
-    egu_price_EUR_per_kW: float | None = Field(None, gt=0, description="component price for the cost-optimal pair")
+
+def _deprecated_key(old: str, new: str) -> None:
+    if old not in _WARNED:
+        _WARNED.add(old)
+        warn_user(f"{old} is deprecated: it is now {new} (it sizes the engine and the fuel cell too); "
+                  f"the old name is accepted for now")
+
+
+class SizingConfig(_Strict):
+    """Sizing of the energy source (thesis 6.2: the EGU of the series bus; the engine of the
+    parallel bus, the fuel cell of the fuel-cell bus): bisection on its maximum power for
+    feasibility."""
+
+    # old names (they said EGU, but size every architecture's source) -> current; accepted
+    # with a HevdpWarning, and hashed in their old spelling (hevdp.config.keys: the case ids
+    # and scenario keys of existing output folders stay)
+    RENAMED: ClassVar[dict[str, str]] = {"egu_power_min_kW": "source_power_min_kW",
+                                         "egu_power_max_kW": "source_power_max_kW",
+                                         "egu_price_EUR_per_kW": "source_price_EUR_per_kW"}
+
+    source_power_min_kW: float = Field(1.0, gt=0, description="lower end of the bisection bracket of the source's power, kW")
+    source_power_max_kW: float = Field(600.0, gt=0, description="upper end of the bisection bracket of the source's power, kW")
+    tolerance_kW: float = Field(0.5, gt=0, le=50, description="bisection tolerance on the source's power, kW")
+    source_price_EUR_per_kW: float | None = Field(None, gt=0, description="source price for the cost-optimal pair")
     battery_price_EUR_per_kWh: float | None = Field(None, gt=0, description="component price for the cost-optimal pair")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _old_names(cls, data):
+        if not isinstance(data, dict) or not any(k in data for k in cls.RENAMED):
+            return data
+        data = dict(data)
+        for old, new in cls.RENAMED.items():
+            if old not in data:
+                continue
+            if new in data:
+                raise ValueError(f"{old} and {new} both given ({old} is the old name of {new}; keep {new})")
+            data[new] = data.pop(old)
+            _deprecated_key(f"study.sizing.{old}", f"study.sizing.{new}")
+        return data
 
     @model_validator(mode="after")
     def _check(self):
-        if self.egu_power_min_kW >= self.egu_power_max_kW:
-            raise ValueError("egu_power_min_kW must be < egu_power_max_kW")
+        if self.source_power_min_kW >= self.source_power_max_kW:
+            raise ValueError("source_power_min_kW must be < source_power_max_kW")
         return self
+
+
+RENAMED_KEYS = {f"study.sizing.{old}": f"study.sizing.{new}" for old, new in SizingConfig.RENAMED.items()}
+
+
+def current_key(dotted: str) -> str:
+    """A dotted key (``--set``, an override, a sweep's assignment) in its current spelling; an
+    old name is accepted with a ``HevdpWarning``."""
+    new = RENAMED_KEYS.get(dotted)
+    if new is None:
+        return dotted
+    _deprecated_key(dotted, new)
+    return new
 
 
 class ThermalConfig(_Strict):

@@ -43,10 +43,10 @@ def min_source_power(sc: Scenario, base_dir: Path) -> tuple[float, float, int]:
     for which the fuel-optimal DP is feasible, by bisection (``smallest_feasible``): (power in
     kW within the tolerance, fuel there, DP runs)."""
     z = sc.study.sizing
-    lo, hi = z.egu_power_min_kW, z.egu_power_max_kW
+    lo, hi = z.source_power_min_kW, z.source_power_max_kW
     ok, fuel = _feasible(sc, base_dir, hi)
     if not ok:
-        raise InfeasibleError(f"infeasible even with {_source_key(sc)} = {hi:g} kW (raise study.sizing.egu_power_max_kW)")
+        raise InfeasibleError(f"infeasible even with {_source_key(sc)} = {hi:g} kW (raise study.sizing.source_power_max_kW)")
     ok_lo, fuel_lo = _feasible(sc, base_dir, lo)
     if ok_lo:
         return lo, fuel_lo, 2
@@ -65,7 +65,7 @@ def sizing_case(case: Case, base_dir: Path):
     try:
         bus, cc = case_setup(sc, base_dir)
     except VehicleCannotFollowCycle:   # the vehicle file's source is too small: the demand at the largest size
-        top = apply_overrides(sc, {_source_key(sc): float(sc.study.sizing.egu_power_max_kW)},
+        top = apply_overrides(sc, {_source_key(sc): float(sc.study.sizing.source_power_max_kW)},
                               origin="sizing: the demand at the largest source")
         bus, cc = case_setup(top, base_dir)
     dc = architecture_of(bus).source_demand_W(bus, cc)
@@ -83,14 +83,14 @@ def pareto_table(sc: Scenario, summary: pd.DataFrame) -> str:
     z = sc.study.sizing
     lines = ["# Pareto set of the energy sources (thesis 6.2): minimum EGU power per battery capacity", "",
              "| cycle | capacity (Ah) | P_EGU,min (kW) | fuel (l) | peak demand (kW) | mean demand (kW) |" +
-             (" component costs (EUR) |" if z.egu_price_EUR_per_kW and z.battery_price_EUR_per_kWh else ""),
-             "|---|---|---|---|---|---|" + ("---|" if z.egu_price_EUR_per_kW and z.battery_price_EUR_per_kWh else "")]
+             (" component costs (EUR) |" if z.source_price_EUR_per_kW and z.battery_price_EUR_per_kWh else ""),
+             "|---|---|---|---|---|---|" + ("---|" if z.source_price_EUR_per_kW and z.battery_price_EUR_per_kWh else "")]
     best = {}
     for _, r in summary.sort_values(["cycle", "capacity_Ah"]).iterrows():
         line = (f"| {r['cycle']} | {r['capacity_Ah']:g} | {r['p_egu_min_kW']:.1f} | {r['fuel_L']:.3f} | "
                 f"{r['peak_demand_kW']:.1f} | {r['mean_demand_kW']:.1f} |")
-        if z.egu_price_EUR_per_kW and z.battery_price_EUR_per_kWh:
-            cost = r["p_egu_min_kW"] * z.egu_price_EUR_per_kW + r["capacity_Ah"] * sc.vehicle.battery.voltage_nominal_V / 1e3 * z.battery_price_EUR_per_kWh
+        if z.source_price_EUR_per_kW and z.battery_price_EUR_per_kWh:
+            cost = r["p_egu_min_kW"] * z.source_price_EUR_per_kW + r["capacity_Ah"] * sc.vehicle.battery.voltage_nominal_V / 1e3 * z.battery_price_EUR_per_kWh
             line += f" {cost:.0f} |"
             if r["cycle"] not in best or cost < best[r["cycle"]][0]:
                 best[r["cycle"]] = (cost, r["capacity_Ah"], r["p_egu_min_kW"])
