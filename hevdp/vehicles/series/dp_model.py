@@ -34,6 +34,7 @@ from ...dp.model import ModelSpec
 
 N_FEATURES = 3
 CHORD_CELLS = 512   # the reach of fuel_rate_chord_table, in cells of the fuel table's power grid
+TABLE_MAX_POINTS = 2**31 - 1   # the longest power table _power_table's 32-bit cell index can address
 
 
 class SeriesParams(NamedTuple):
@@ -92,10 +93,15 @@ def soc_features(x, p, t, out):
 @njit(cache=True, inline="always")
 def _power_table(pg, tab, p):
     """Linear interpolation at EGU power pg >= 0 in the table tab on the fuel table's power
-    grid (p.fuel_inv_dp, tab's length; clamped at its top)."""
+    grid (p.fuel_inv_dp, tab's length; clamped at its top). The cell index goes through a
+    32-bit integer: double <-> int32 conversions are AVX instructions (``vcvttpd2dq``,
+    ``vcvtdq2pd``), double <-> uint64 ones AVX-512DQ only, so with a uint64 index the node
+    loop stayed scalar on AVX2 CPUs (``docs/engine.md``). The same value to the bit: the
+    index and the fraction ``pos - mi`` are exact either way."""
     pos = min(pg * p.fuel_inv_dp, tab.shape[0] - 1.000001)
-    m = np.uint64(pos)  # unsigned indices: no wraparound test, so the gathers vectorise
-    return tab[m] + (pos - m) * (tab[m + np.uint64(1)] - tab[m])
+    mi = np.int32(pos)   # 0 <= pos < the table's length <= TABLE_MAX_POINTS: in range, exact
+    m = np.uint64(mi)    # unsigned indices: no wraparound test, so the gathers vectorise
+    return tab[m] + (pos - mi) * (tab[m + np.uint64(1)] - tab[m])
 
 
 @njit(cache=True, inline="always")

@@ -40,6 +40,8 @@ def series_params(bus: SeriesBus, dt_s: float, beta: float = 0.0, engine_off_at_
     soc_grid = np.linspace(0.0, 1.0, OCV_TABLE_POINTS)
     ocv = b.ocv_V(soc_grid)
     fuel, dp = e.fuel_table(FUEL_TABLE_POINTS)
+    if fuel.size > sd.TABLE_MAX_POINTS:   # dp_model._power_table's cell index is 32-bit
+        raise ValueError(f"a fuel table of {fuel.size} points: at most {sd.TABLE_MAX_POINTS}")
     P = sd.SeriesParams(
         r=float(b.resistance_ohm), egu_max=float(e.max_power_W), fuel_inv_dp=1.0 / dp,
         imax_dis=float(b.max_discharge_C * b.capacity_Ah), imax_ch=float(b.max_charge_C * b.capacity_Ah),
