@@ -16,6 +16,14 @@ choice, e.g. a cache shared by different machines) or with ``HEVDP_VECTOR_WIDTH=
 default, to compare). A process that compiled numba code before importing hevdp keeps the
 width it compiled with (numba reads the features once); so does its kernel cache: each width
 has cache entries of its own.
+
+On a host with AVX2 and no AVX-512 it adds LLVM's ``+fast-gather`` tuning instead: LLVM's cost
+model for AMD's Zen 1-3 treats gathers as slow, and without it the node loops (whose fuel-table
+lookups are gathers) stay scalar. With it and the 32-bit table index of the series model they
+vectorise, 4 transitions per iteration: for the Zen 3 build (``NUMBA_CPU_NAME=znver3``) on
+the Zen 5 benchmark host the full-grid pass ran in 0.75-0.8x the time, with the same results to
+the bit (``BENCHMARKS.md``, ``docs/engine.md``). numba's cache keys its entries by the CPU
+features, so a cache shared with a machine that picks other features keeps entries of each.
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ import warnings
 
 ENV = "HEVDP_VECTOR_WIDTH"
 WIDE = "-prefer-256-bit"
+FAST_GATHER = "+fast-gather"
 
 
 def features(host: str, setting: str | None) -> str | None:
@@ -36,9 +45,10 @@ def features(host: str, setting: str | None) -> str | None:
     if setting not in (None, "", "512", "256"):
         warnings.warn(f"{ENV}={setting!r} ignored: it must be 256 or 512", RuntimeWarning, stacklevel=3)
         setting = None
-    if setting == "256" or "+avx512f" not in host.split(","):
-        return None
-    return f"{host},{WIDE}"
+    flags = host.split(",")
+    if "+avx512f" not in flags:
+        return f"{host},{FAST_GATHER}" if "+avx2" in flags else None
+    return None if setting == "256" else f"{host},{WIDE}"
 
 
 def configure() -> None:

@@ -13,6 +13,8 @@ import argparse
 import numpy as np
 import pytest
 
+from hevdp.vector_width import FAST_GATHER
+
 
 def test_short_problem_solves_with_the_final_band(bench):
     from hevdp.dp import StageGrids, solve
@@ -49,7 +51,7 @@ def test_build_environ_sets_and_clears_the_cpu_settings(bench):
     native = bench.build_environ("native", caller, {"HEVDP_THREADS": "fixed"})
     assert native == {"PATH": "/bin", "HEVDP_THREADS": "fixed"}
     avx2 = bench.build_environ("avx2", caller)
-    assert avx2["NUMBA_CPU_NAME"] == "znver3" and avx2["NUMBA_CPU_FEATURES"] == ""
+    assert avx2["NUMBA_CPU_NAME"] == "znver3" and avx2["NUMBA_CPU_FEATURES"] == FAST_GATHER
     assert avx2["HEVDP_VECTOR_WIDTH"] == "256" and avx2["PATH"] == "/bin"
     assert caller["NUMBA_CPU_NAME"] == "skylake"   # the caller's own is left alone
 
@@ -71,7 +73,7 @@ def test_worker_compiles_for_its_build(bench, build, monkeypatch):
     args = argparse.Namespace(cycle=bench.CYCLE, repeat=1, numpy_final="soft", build=build)
     ident = bench.spawn("codegen", args)
     if build == "avx2":
-        assert ident["cpu_name"] == "znver3" and ident["cpu_features"] == ""
+        assert ident["cpu_name"] == "znver3" and ident["cpu_features"] == FAST_GATHER   # as hevdp on a Zen 3
         assert ident["HEVDP_VECTOR_WIDTH"] == "256"
     else:
         assert ident["cpu_name"] == ll.get_host_cpu_name()

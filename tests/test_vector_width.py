@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from hevdp.vector_width import WIDE, features
+from hevdp.vector_width import FAST_GATHER, WIDE, features
 
 AVX512 = "+64bit,+avx,+avx2,+avx512f,+avx512dq,+fma"
 AVX2 = "+64bit,+avx,+avx2,-avx512f,+fma"
@@ -15,8 +15,13 @@ AVX2 = "+64bit,+avx,+avx2,-avx512f,+fma"
 def test_wide_vectors_only_where_the_host_has_them():
     assert features(AVX512, None) == f"{AVX512},{WIDE}"
     assert features(AVX512, "512") == f"{AVX512},{WIDE}"
-    assert features(AVX2, None) is None and features(AVX2, "512") is None   # nothing to widen
     assert features(AVX512, "256") is None                                  # LLVM's default, by request
+
+
+def test_fast_gathers_where_the_host_has_avx2_and_no_avx512():
+    for setting in (None, "512", "256"):                # nothing to widen: the gather tuning only
+        assert features(AVX2, setting) == f"{AVX2},{FAST_GATHER}"
+    assert features("+64bit,+sse4.2,-avx2,-avx512f", None) is None           # no AVX2: no gathers
 
 
 def test_a_bad_setting_warns_and_keeps_the_default():
