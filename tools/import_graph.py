@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 # layer of each part of the package, top to bottom (higher number: higher layer); the leaf
-# modules (errors, limits, resources, threads, vector_width) are below everything
+# modules (errors, limits, resources, threads, vector_width, numba_cache) are below everything
 LAYERS = {
     "benchmarks": 11, "hevdp.cli": 10, "hevdp.report": 9, "hevdp": 8, "hevdp.api": 8,
     "hevdp.studies": 7, "hevdp.runner": 6, "hevdp.vehicles": 5, "hevdp.causal": 5, "hevdp.realtime": 5,

@@ -22,11 +22,15 @@ Entry points:
 
 from __future__ import annotations
 
-from .core import IDPResult, Solution, StageGrids, run, solve_idp
-from .layered import LayeredProblem, LayerGrid
-from .model import ModelSpec
-from .onestate import OneStateProblem
-from .prototype import SecondState, StepProblem
+from ..numba_cache import install as _recover_stale_numba_caches
+
+_recover_stale_numba_caches()   # before the engine's and the models' numba functions are defined
+
+from .core import IDPResult, Solution, StageGrids, run, solve_idp  # noqa: E402
+from .layered import LayeredProblem, LayerGrid  # noqa: E402
+from .model import ModelSpec  # noqa: E402
+from .onestate import OneStateProblem  # noqa: E402
+from .prototype import SecondState, StepProblem  # noqa: E402
 
 __all__ = ["IDPResult", "LayerGrid", "LayeredProblem", "ModelSpec", "OneStateProblem", "Solution", "StageGrids",
            "SecondState", "StepProblem", "backward_pass", "first_pass_family", "run", "solve", "solve_idp"]

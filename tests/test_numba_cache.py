@@ -1,0 +1,84 @@
+"""The package's own cache=True functions recompile when their numba cache entry does not load
+(hevdp.numba_cache): an index an older hevdp wrote names a module since moved, and numba
+unpickles it before checking it belongs to the current source."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from numba import njit
+from numba.core.caching import FunctionCache, NullCache
+from numba.core.dispatcher import Dispatcher
+
+import hevdp.dp  # noqa: F401  (installs the recovery before the package's numba functions exist)
+from hevdp import numba_cache
+from hevdp.causal import kernel, stage
+from hevdp.dp import model, step_parts
+from hevdp.vehicles import soc
+from hevdp.vehicles.parallel import dp_model as parallel_dp
+from hevdp.vehicles.series import dp_model as series_dp
+
+# In a fresh process (its own NUMBA_CACHE_DIR): plant an index that names the module
+# hevdp.models.series_dp (gone), then call a package function that must load from that cache.
+CHILD = r"""
+import json, os, pickle, sys, types
+import numba
+import numpy as np
+from hevdp.vehicles import soc
+
+f = soc.admissible_current_indices
+index = f._cache._cache_file._index_path
+os.makedirs(os.path.dirname(index), exist_ok=True)
+moved = types.ModuleType("hevdp.models.series_dp")
+
+class SeriesParams:
+    pass
+
+SeriesParams.__module__ = moved.__name__
+moved.SeriesParams = SeriesParams
+sys.modules[moved.__name__] = moved
+stale = pickle.dumps((("stamp",), {((SeriesParams,), "magic"): "old.1.nbc"}))
+del sys.modules[moved.__name__]
+with open(index, "wb") as fh:
+    pickle.dump(numba.__version__, fh)
+    fh.write(stale)
+
+U = np.linspace(-200.0, 200.0, 9)
+W = np.array([[2e4, 3e4], [-1e5, -9e4], [5e5, 6e5]])
+lo, hi = np.full(3, 600.0), np.full(3, 650.0)
+args = (U, W, 0.05, lo, hi, 1.5e5, 0.0, (5, 4))
+JR, JRpy = np.zeros((3, 2), np.int64), np.zeros((3, 2), np.int64)
+f(*args, JR)
+f.py_func(*args, JRpy)
+print(json.dumps({"JR": JR.tolist(), "python": JRpy.tolist(), "entries": len(f._cache._cache_file._load_index())}))
+"""
+
+
+def test_a_stale_index_naming_a_moved_module_is_recompiled(tmp_path):
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    res = json.loads(out.stdout.splitlines()[-1])
+    assert res["JR"] == res["python"]                          # the compiled function, right
+    assert res["JR"][2] == [5, 4] and res["JR"][0][0] < res["JR"][0][1]   # an empty range, a served stage
+    assert res["entries"] == 1                                 # a fresh index, holding the new entry
+    assert "ModuleNotFoundError" in out.stderr and "recompiling" in out.stderr
+
+
+@pytest.mark.parametrize("module", [kernel, stage, model, step_parts, soc, parallel_dp, series_dp])
+def test_every_cached_function_of_the_package_recovers(module):
+    cached = [f for f in vars(module).values() if isinstance(f, Dispatcher) and f.py_func.__module__ == module.__name__
+              and not isinstance(f._cache, NullCache)]
+    assert cached and all(isinstance(f._cache, numba_cache.RecoveringCache) for f in cached)
+
+
+def _plus_one(x):
+    return x + 1
+
+
+def test_other_numba_functions_keep_numbas_cache():
+    assert type(njit(cache=True)(_plus_one)._cache) is FunctionCache
