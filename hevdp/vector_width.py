@@ -70,3 +70,12 @@ def configure() -> None:
         os.environ["NUMBA_CPU_FEATURES"] = want
         if config is not None:   # numba imported already
             config.CPU_FEATURES = want
+
+
+def target_has_avx512dq() -> bool:
+    """Whether the CPU numba compiles for in this process (its code generator's features, which
+    key numba's cache) has AVX-512DQ, the vector conversions between double and 64-bit integers
+    (``hevdp.vehicles.series.dp_model.INT32_INDEX``)."""
+    from numba.core.registry import cpu_target
+
+    return "+avx512dq" in cpu_target.target_context.codegen().magic_tuple()[2].split(",")

@@ -39,3 +39,20 @@ def _features_after_import(env: dict) -> str:
 def test_the_users_own_numba_cpu_features_are_kept():
     assert _features_after_import({"NUMBA_CPU_FEATURES": "+avx2"}) == "+avx2"
     assert _features_after_import({"HEVDP_VECTOR_WIDTH": "256"}) == "None"
+
+
+def _index_after_import(env: dict) -> str:
+    code = "import hevdp; from hevdp.vehicles.series import dp_model; print(dp_model.INT32_INDEX)"
+    e = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_CPU") and k != "HEVDP_VECTOR_WIDTH"}
+    out = subprocess.run([sys.executable, "-c", code], env={**e, **env}, capture_output=True, text=True, check=True)
+    return out.stdout.strip()
+
+
+def test_the_series_models_table_index_follows_the_compile_target():
+    """int32 where the target has no AVX-512DQ (its double <-> int64 vector conversions), uint64 where it has."""
+    import llvmlite.binding as ll
+
+    assert _index_after_import({"NUMBA_CPU_NAME": "znver3", "NUMBA_CPU_FEATURES": FAST_GATHER}) == "True"
+    host_dq = "+avx512dq" in ll.get_host_cpu_features().flatten().split(",")
+    assert _index_after_import({}) == str(not host_dq)
+    assert _index_after_import({"NUMBA_CPU_FEATURES": "+avx2,+avx512f,+avx512dq"}) == "False"

@@ -30,11 +30,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ...vector_width import target_has_avx512dq
 from ...dp.model import ModelSpec
 
 N_FEATURES = 3
 CHORD_CELLS = 512   # the reach of fuel_rate_chord_table, in cells of the fuel table's power grid
 TABLE_MAX_POINTS = 2**31 - 1   # the longest power table _power_table's 32-bit cell index can address
+INT32_INDEX = not target_has_avx512dq()   # _power_table's cell index: int32 or uint64
 
 
 class SeriesParams(NamedTuple):
@@ -93,15 +95,21 @@ def soc_features(x, p, t, out):
 @njit(cache=True, inline="always")
 def _power_table(pg, tab, p):
     """Linear interpolation at EGU power pg >= 0 in the table tab on the fuel table's power
-    grid (p.fuel_inv_dp, tab's length; clamped at its top). The cell index goes through a
-    32-bit integer: double <-> int32 conversions are AVX instructions (``vcvttpd2dq``,
-    ``vcvtdq2pd``), double <-> uint64 ones AVX-512DQ only, so with a uint64 index the node
-    loop stayed scalar on AVX2 CPUs (``docs/engine.md``). The same value to the bit: the
-    index and the fraction ``pos - mi`` are exact either way."""
+    grid (p.fuel_inv_dp, tab's length; clamped at its top). Where numba compiles for a CPU
+    without AVX-512DQ (``INT32_INDEX``) the cell index goes through a 32-bit integer: double
+    <-> int32 conversions are AVX instructions (``vcvttpd2dq``, ``vcvtdq2pd``), double <->
+    uint64 ones AVX-512DQ only, and with a uint64 index the node loop stayed scalar on AVX2
+    CPUs (``docs/engine.md``); on AVX-512 the uint64 index measured a little faster. The same
+    value to the bit either way: the index and the fraction are exact."""
     pos = min(pg * p.fuel_inv_dp, tab.shape[0] - 1.000001)
-    mi = np.int32(pos)   # 0 <= pos < the table's length <= TABLE_MAX_POINTS: in range, exact
-    m = np.uint64(mi)    # unsigned indices: no wraparound test, so the gathers vectorise
-    return tab[m] + (pos - mi) * (tab[m + np.uint64(1)] - tab[m])
+    if INT32_INDEX:   # a constant of the compile (the target's features key numba's cache)
+        mi = np.int32(pos)   # 0 <= pos < the table's length <= TABLE_MAX_POINTS: in range, exact
+        m = np.uint64(mi)    # unsigned indices: no wraparound test, so the gathers vectorise
+        f = pos - mi
+    else:
+        m = np.uint64(pos)
+        f = pos - m
+    return tab[m] + f * (tab[m + np.uint64(1)] - tab[m])
 
 
 @njit(cache=True, inline="always")
