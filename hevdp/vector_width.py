@@ -1,4 +1,4 @@
-"""The vector width numba compiles the kernels for: 512 bits on a CPU with AVX-512.
+"""CPU features for the kernels: 512-bit vectors on AVX-512 CPUs, fast gathers on AVX2 ones.
 
 LLVM compiles for 256-bit vectors on most x86 CPUs that have 512-bit ones (its
 ``prefer-256-bit`` tuning: on early AVX-512 CPUs the wide units lowered the clock). The engine's
@@ -19,11 +19,11 @@ has cache entries of its own.
 
 On a host with AVX2 and no AVX-512 it adds LLVM's ``+fast-gather`` tuning instead: LLVM's cost
 model for AMD's Zen 1-3 treats gathers as slow, and without it the node loops (whose fuel-table
-lookups are gathers) stay scalar. With it and the 32-bit table index of the series model they
-vectorise, 4 transitions per iteration: for the Zen 3 build (``NUMBA_CPU_NAME=znver3``) on
-the Zen 5 benchmark host the full-grid pass ran in 0.75-0.8x the time, with the same results to
-the bit (``BENCHMARKS.md``, ``docs/engine.md``). numba's cache keys its entries by the CPU
-features, so a cache shared with a machine that picks other features keeps entries of each.
+lookups are gathers) stay scalar. With it and the series model's 32-bit table index (chosen by
+:func:`target_has_avx512dq`) they vectorise, 4 transitions per iteration, with the same results
+to the bit (figures: ``BENCHMARKS.md``; ``docs/engine.md``). numba's cache keys its entries by
+the CPU features, so a cache shared with a machine that picks other features keeps entries of
+each.
 """
 
 from __future__ import annotations
