@@ -41,8 +41,8 @@ idp, family and the engine's full-grid pass are repeated (--repeat, default 3), 
 
 Builds (``--builds native,avx2``, the default): every case runs with the kernels compiled for
 this CPU and with the kernels compiled for an AVX2 CPU without AVX-512 (``NUMBA_CPU_NAME=znver3``,
-its own features and the ``+fast-gather`` tuning hevdp adds on such a host, ``HEVDP_VECTOR_WIDTH=256``), the two builds of a case one after the other. Each
-worker times a single-threaded gauge (``calibrate``) before and after its case; a last table gives
+its own features and the ``+fast-gather`` tuning hevdp adds on such a host,
+``HEVDP_VECTOR_WIDTH=256``), the two builds of a case one after the other. Each worker times a single-threaded gauge (``calibrate``) before and after its case; a last table gives
 every case's time / gauge per build, the figure to compare across machines and loads.
 
 Every case runs in a fresh subprocess (``--worker``) so that the peak RSS
@@ -197,9 +197,9 @@ def peak_rss_MB() -> float:
 # Zen 4, most Intel client CPUs). NUMBA_CPU_FEATURES "+fast-gather" makes LLVM take the named
 # CPU's own features, not the host's, plus the tuning hevdp.vector_width adds on a host with AVX2
 # and no AVX-512 (what hevdp compiles on a Zen 3); None removes a variable, so that "native" is
-# what hevdp picks on this host whatever the caller's environment says. numba keys its cache index by CPU name
-# and features (its codegen's magic tuple), so the builds share the kernel cache, each with
-# entries of its own.
+# what hevdp picks on this host whatever the caller's environment says. numba keys its cache
+# index by CPU name and features (its codegen's magic tuple), so the builds share the kernel
+# cache, each with entries of its own.
 BUILDS = {
     "native": {"NUMBA_CPU_NAME": None, "NUMBA_CPU_FEATURES": None, "HEVDP_VECTOR_WIDTH": None},
     "avx2": {"NUMBA_CPU_NAME": "znver3", "NUMBA_CPU_FEATURES": "+fast-gather", "HEVDP_VECTOR_WIDTH": "256"},

@@ -4,23 +4,21 @@ unpickles it before checking it belongs to the current source."""
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from numba import njit
 from numba.core.caching import FunctionCache, NullCache
 from numba.core.dispatcher import Dispatcher
 
-import hevdp.dp  # noqa: F401  (installs the recovery before the package's numba functions exist)
+import hevdp
 from hevdp import numba_cache
-from hevdp.causal import kernel, stage
-from hevdp.dp import model, step_parts
-from hevdp.vehicles import soc
-from hevdp.vehicles.parallel import dp_model as parallel_dp
-from hevdp.vehicles.series import dp_model as series_dp
 
 # In a fresh process (its own NUMBA_CACHE_DIR): plant an index that names the module
 # hevdp.models.series_dp (gone), then call a package function that must load from that cache.
@@ -69,9 +67,21 @@ def test_a_stale_index_naming_a_moved_module_is_recompiled(tmp_path):
     assert "ModuleNotFoundError" in out.stderr and "recompiling" in out.stderr
 
 
-@pytest.mark.parametrize("module", [kernel, stage, model, step_parts, soc, parallel_dp, series_dp])
-def test_every_cached_function_of_the_package_recovers(module):
-    cached = [f for f in vars(module).values() if isinstance(f, Dispatcher) and f.py_func.__module__ == module.__name__
+CACHED = re.compile(r"^@(numba\.)?n?jit\([^)]*cache=True", re.M)
+
+
+def _modules_with_cached_functions() -> list[str]:
+    """Every module of the package whose source asks for numba's cache (the kernel templates are
+    no modules: hevdp.dp.codegen binds them)."""
+    root = Path(hevdp.__file__).resolve().parent
+    return sorted(".".join(("hevdp", *f.relative_to(root).with_suffix("").parts))
+                  for f in root.rglob("*.py") if not f.name.startswith("template_") and CACHED.search(f.read_text()))
+
+
+@pytest.mark.parametrize("name", _modules_with_cached_functions())
+def test_every_cached_function_of_the_package_recovers(name):
+    module = importlib.import_module(name)
+    cached = [f for f in vars(module).values() if isinstance(f, Dispatcher) and f.py_func.__module__ == name
               and not isinstance(f._cache, NullCache)]
     assert cached and all(isinstance(f._cache, numba_cache.RecoveringCache) for f in cached)
 
