@@ -1,4 +1,4 @@
-"""The vector width numba compiles the kernels for: 512 bits on a CPU with AVX-512.
+"""CPU features for the kernels: 512-bit vectors on AVX-512 CPUs, fast gathers on AVX2 ones.
 
 LLVM compiles for 256-bit vectors on most x86 CPUs that have 512-bit ones (its
 ``prefer-256-bit`` tuning: on early AVX-512 CPUs the wide units lowered the clock). The engine's
@@ -16,6 +16,14 @@ choice, e.g. a cache shared by different machines) or with ``HEVDP_VECTOR_WIDTH=
 default, to compare). A process that compiled numba code before importing hevdp keeps the
 width it compiled with (numba reads the features once); so does its kernel cache: each width
 has cache entries of its own.
+
+On a host with AVX2 and no AVX-512 it adds LLVM's ``+fast-gather`` tuning instead: LLVM's cost
+model for AMD's Zen 1-3 treats gathers as slow, and without it the node loops (whose fuel-table
+lookups are gathers) stay scalar. With it and the series model's 32-bit table index (chosen by
+:func:`target_has_avx512dq`) they vectorise, 4 transitions per iteration, with the same results
+to the bit (figures: ``BENCHMARKS.md``; ``docs/engine.md``). numba's cache keys its entries by
+the CPU features, so a cache shared with a machine that picks other features keeps entries of
+each.
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ import warnings
 
 ENV = "HEVDP_VECTOR_WIDTH"
 WIDE = "-prefer-256-bit"
+FAST_GATHER = "+fast-gather"
 
 
 def features(host: str, setting: str | None) -> str | None:
@@ -36,9 +45,10 @@ def features(host: str, setting: str | None) -> str | None:
     if setting not in (None, "", "512", "256"):
         warnings.warn(f"{ENV}={setting!r} ignored: it must be 256 or 512", RuntimeWarning, stacklevel=3)
         setting = None
-    if setting == "256" or "+avx512f" not in host.split(","):
-        return None
-    return f"{host},{WIDE}"
+    flags = host.split(",")
+    if "+avx512f" not in flags:
+        return f"{host},{FAST_GATHER}" if "+avx2" in flags else None
+    return None if setting == "256" else f"{host},{WIDE}"
 
 
 def configure() -> None:
@@ -60,3 +70,12 @@ def configure() -> None:
         os.environ["NUMBA_CPU_FEATURES"] = want
         if config is not None:   # numba imported already
             config.CPU_FEATURES = want
+
+
+def target_has_avx512dq() -> bool:
+    """Whether the CPU numba compiles for in this process (its code generator's features, which
+    key numba's cache) has AVX-512DQ, the vector conversions between double and 64-bit integers
+    (``hevdp.vehicles.series.dp_model.INT32_INDEX``)."""
+    from numba.core.registry import cpu_target
+
+    return "+avx512dq" in cpu_target.target_context.codegen().magic_tuple()[2].split(",")
