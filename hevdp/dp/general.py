@@ -5,8 +5,8 @@ one-state shift engine instead when the increment does not depend on the state,
 ``shift_step``).
 
 The rule is the NumPy prototype's (``hevdp.dp.prototype``: interpolation of the next stage's
-cost-to-go at the next state, linear in each state; boundary lines for one state; the penalty
-option), so both give the same optimum. The kernel module is generated once per model (the
+cost-to-go at the next state, linear in each state; boundary lines in x, per layer of a
+second state; the penalty option), so both give the same optimum. The kernel module is generated once per model (the
 step's module and name, the number of controls) and cached on disk (``codegen``): the first
 solve compiles it (a line on standard error says so, with the time it took last time), later
 ones load it. The kernel module imports the step function by name from its module; one
@@ -37,7 +37,7 @@ from .prototype import StepProblem, backward_infeasible, check_trajectory, contr
 from .step_parts import CONTROLS_OF
 
 TEMPLATE = "template_general"
-ENTRIES = ("stage1", "stage1_serial", "edges1", "forward1", "stage2", "stage2_serial", "forward2")
+ENTRIES = ("stage1", "stage1_serial", "edges1", "forward1", "stage2", "stage2_serial", "edges2", "forward2")
 PARALLEL = ("stage1", "stage2")       # compiled in a child process (codegen.compile_apart)
 _WRAPPED: dict[str, dict] = {}
 
@@ -217,17 +217,24 @@ def _backward(problem: StepProblem, grids: StageGrids, parallel: bool, quiet: bo
         Jk = np.empty(n)
         args = lambda k: (k, U, W, P, (G0[k], d, n), (Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1]), pen, Jk)
         fwd = ("forward1", (float(problem.x0), U, W, P, (G0, d, n), (Jext, BL, BH), pen))
-    edge_args = lambda k, out: (k, U, W, P, (G0[k], d, n), (Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1]), Jk, out,
-                                BISECT_ITERS)
+    if two:
+        edge_args = lambda k, out, bl, bh: (k, U, W, P, (G0[k], d, n), args(k)[5], yg, Jk, out, bl, bh, BISECT_ITERS)
+        edge_scratch = (np.empty((n + 1, yg[2] + 1)), np.empty(yg[2] + 1), np.empty(yg[2] + 1))
+    else:
+        edge_args = lambda k, out: (k, U, W, P, (G0[k], d, n), (Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1]), Jk,
+                                    out, BISECT_ITERS)
+        edge_scratch = (np.empty(n + 1),)
     calls = [(stage_name(two, parallel), args(N - 1)), fwd]
     if edges:
-        calls.append(("edges1", edge_args(N - 1, np.empty(n + 1))))
+        calls.append(("edges2" if two else "edges1", edge_args(N - 1, *edge_scratch)))
     _compiled_on_first_calls(e, calls, states, quiet)
 
     def stages(k_lo, k_hi):
         for k in range(k_hi - 1, k_lo - 1, -1):
             stage(*args(k))
-            if edges:
+            if edges and two:
+                ok = e["edges2"](*edge_args(k, Jext[k], BL[k], BH[k]))
+            elif edges:
                 ok, BL[k], BH[k] = e["edges1"](*edge_args(k, Jext[k]))
             else:
                 ok = bool((Jk < np.inf).any())

@@ -249,14 +249,16 @@ def values1(problem: StepProblem, k: int, x: np.ndarray, U: np.ndarray, nxt: tup
 def values2(problem: StepProblem, k: int, x: np.ndarray, y: np.ndarray, U: np.ndarray, nxt: tuple,
             pen: float) -> tuple:
     """``values1`` for two states (m,) each: (value, cost, next x, next y); nxt = (Jn (n + 1,
-    ny + 1), g0n, bl, bh, d, n, (Y0, dy, ny), yl, yh)."""
+    ny + 1), g0n, BLn, BHn (ny + 1: the boundary lines per layer), d, n, (Y0, dy, ny), yl, yh)."""
     Jn, g0n, bl, bh, d, n, (Y0, dy, ny), yl, yh = nxt
     (xn, yn), c = call_step(problem, k, (x, y), U)
     tx, ty = EPS_INDEX * d, EPS_INDEX * dy
     with np.errstate(invalid="ignore"):
-        ok = (c < np.inf) & (xn >= bl - tx) & (xn <= bh + tx) & (yn >= yl - ty) & (yn <= yh + ty)
         mx, fx = split_positions((xn - g0n) / d, n)
         my, fy = split_positions((yn - Y0) / dy, ny)
+        in0 = (xn >= bl[my] - tx) & (xn <= bh[my] + tx)
+        in1 = (fy == 0.0) | ((xn >= bl[my + 1] - tx) & (xn <= bh[my + 1] + tx))
+        ok = (c < np.inf) & (yn >= yl - ty) & (yn <= yh + ty) & in0 & in1
         v0 = lerp_rows(Jn[mx, my], Jn[mx + 1, my], fx)
         v1 = lerp_rows(Jn[mx, my + 1], Jn[mx + 1, my + 1], fx)
         v = np.where(fy != 0.0, v0 + fy * (v1 - v0), v0)
@@ -268,7 +270,7 @@ def values2(problem: StepProblem, k: int, x: np.ndarray, y: np.ndarray, U: np.nd
 # --- what both engines share: terminal arrays, the pass's arrays, diagnosis, results -----------
 
 def terminal_arrays(problem: StepProblem, grids: StageGrids) -> tuple:
-    """(Jext (N + 1, n + 1[, ny + 1]) with the last stage filled, BL, BH (N + 1), YL, YH (N + 1)):
+    """(Jext (N + 1, n + 1[, ny + 1]) with the last stage filled, BL, BH (N + 1[, ny + 1]), YL, YH (N + 1)):
     the last stage's cost-to-go (``core.terminal_cost`` in x; a hard band or a free end in the
     second state) and bands; the other stages' bands are their grid windows. Inadmissible nodes
     carry the penalty when there is one."""
@@ -277,6 +279,9 @@ def terminal_arrays(problem: StepProblem, grids: StageGrids) -> tuple:
     BL = np.asarray(grids.g0, dtype=float).copy()
     BH = BL + grids.d * (n - 1)
     BL[N], BH[N] = lo, hi
+    if problem.second is not None:      # one pair per layer, and the padding layer
+        BL = np.repeat(BL[:, None], problem.second.nodes + 1, axis=1)
+        BH = np.repeat(BH[:, None], problem.second.nodes + 1, axis=1)
     YL = YH = None
     if problem.second is None:
         Jext = np.full((N + 1, n + 1), np.inf)
@@ -303,7 +308,7 @@ def terminal_arrays(problem: StepProblem, grids: StageGrids) -> tuple:
 
 
 def use_boundary_lines(problem: StepProblem) -> bool:
-    return problem.boundary_lines and problem.penalty is None and problem.second is None
+    return problem.boundary_lines and problem.penalty is None
 
 
 def pad(Jk: np.ndarray) -> np.ndarray:
@@ -334,7 +339,7 @@ def grid_hint(problem: StepProblem, grids: StageGrids, k: int) -> str:
     if move >= grids.d:
         return ""
     fixes = []
-    if problem.second is None and not problem.boundary_lines:
+    if not problem.boundary_lines:
         fixes.append("solve with boundary_lines=True")
     if problem.penalty is None:
         fixes.append("give a finite penalty (penalty=...)")
@@ -391,6 +396,8 @@ def solution(problem: StepProblem, grids: StageGrids, X, Y, jidx, L, transitions
         named[name] = U[jidx, q]
     x = grids.g0[0] + grids.d * np.arange(grids.n)
     j0 = float(np.interp(problem.x0, x, J0[: grids.n])) if J0.ndim == 1 else float("nan")
+    if BL.ndim == 2:                   # per layer, without the padding one
+        BL, BH = BL[:, :-1], BH[:, :-1]
     return Solution(x=X, control_index=jidx, control=U[jidx, 0], stage_cost=L, cost=cost, transitions=transitions,
                     runtime_s=time.perf_counter() - t0, grids=grids, cost_to_go_x0=j0,
                     bounds_lo=BL, bounds_hi=BH, y=Y,
@@ -399,50 +406,52 @@ def solution(problem: StepProblem, grids: StageGrids, X, Y, jidx, L, transitions
 
 # --- the NumPy engine --------------------------------------------------------------------------
 
-def feasible_here(problem, k, x: float, U, nxt) -> bool:
-    q, _, _ = values1(problem, k, np.array([x]), U, nxt, np.inf)
-    return bool((q < np.inf).any())
+def feasible_here(vals, x: float) -> bool:
+    """Whether some control is admitted at state x; vals(xs) -> values (m, nc) of one row."""
+    return bool((vals(np.array([x])) < np.inf).any())
 
 
-def best_here(problem, k, x: float, U, nxt) -> float:
-    q, _, _ = values1(problem, k, np.array([x]), U, nxt, np.inf)
-    return float(q.min())
+def best_here(vals, x: float) -> float:
+    return float(vals(np.array([x])).min())
 
 
-def bisect_edge(problem, k, out: float, inside: float, U, nxt) -> float:
+def bisect_edge(vals, out: float, inside: float) -> float:
     """template_common._bisect in x."""
     a, b = out, inside
     for _ in range(BISECT_ITERS):
         mid = 0.5 * (a + b)
-        if feasible_here(problem, k, mid, U, nxt):
+        if feasible_here(vals, mid):
             b = mid
         else:
             a = mid
     return b
 
 
-def stage_edges(problem, k, g0k, d, n, Jk, U, nxt) -> tuple[bool, np.ndarray, float, float]:
-    """template_general.edges1 in NumPy: (feasible, Jext row, lower, upper boundary state)."""
+def row_edges(vals, g0k, d, n, Jk, subcell: bool) -> tuple[bool, np.ndarray, float, float]:
+    """template_general._row_edges in NumPy: (feasible, Jext row, lower, upper boundary state)
+    of one row (the nodes of a stage at one y) with node values Jk; vals(xs) -> the values (m,
+    nc) of the transitions from the states xs of that row (infeasible +inf)."""
     row = np.full(n + 1, np.inf)
     fin = np.flatnonzero(Jk < np.inf)
+    if fin.size == 0 and not subcell:
+        return False, row, np.inf, -np.inf
     if fin.size == 0:                                     # template_common._subcell_interval
         h, total = d / SUBCELL_SAMPLES, (n - 1) * SUBCELL_SAMPLES
         qs = np.arange(1, total)
         pts = g0k + qs * h
-        q, _, _ = values1(problem, k, pts, U, nxt, np.inf)
-        ok = (q < np.inf).any(axis=1)
+        ok = (vals(pts) < np.inf).any(axis=1)
         if not ok.any():
-            return False, row, 0.0, 0.0
+            return False, row, np.inf, -np.inf
         first = int(np.flatnonzero(ok)[0])
         r = first
         while r + 1 < ok.size and ok[r + 1]:
             r += 1
         qa, qr = int(qs[first]), int(qs[r])
-        blo = bisect_edge(problem, k, g0k + qa * h - h, g0k + qa * h, U, nxt)
-        bhi = bisect_edge(problem, k, g0k + (qr + 1) * h, g0k + qr * h, U, nxt)
-        Jblo, Jbhi = best_here(problem, k, blo, U, nxt), best_here(problem, k, bhi, U, nxt)
+        blo = bisect_edge(vals, g0k + qa * h - h, g0k + qa * h)
+        bhi = bisect_edge(vals, g0k + (qr + 1) * h, g0k + qr * h)
+        Jblo, Jbhi = best_here(vals, blo), best_here(vals, bhi)
         if not (Jblo < np.inf and Jbhi < np.inf):
-            return False, row, 0.0, 0.0
+            return False, row, np.inf, -np.inf
         m = min(max(int(np.floor((blo - g0k) / d)), 0), n - 2)     # template_common._cell_line
         slope = (Jbhi - Jblo) / (bhi - blo) if bhi - blo > 1e-15 else 0.0
         xm = g0k + m * d
@@ -453,12 +462,12 @@ def stage_edges(problem, k, g0k, d, n, Jk, U, nxt) -> tuple[bool, np.ndarray, fl
     xlo, xhi = g0k + ilo * d, g0k + ihi * d
     blo, Jblo = xlo, Jk[ilo]
     if ilo > 0:
-        blo = bisect_edge(problem, k, xlo - d, xlo, U, nxt)
-        Jblo = best_here(problem, k, blo, U, nxt)
+        blo = bisect_edge(vals, xlo - d, xlo)
+        Jblo = best_here(vals, blo)
     bhi, Jbhi = xhi, Jk[ihi]
     if ihi < n - 1:
-        bhi = bisect_edge(problem, k, xhi + d, xhi, U, nxt)
-        Jbhi = best_here(problem, k, bhi, U, nxt)
+        bhi = bisect_edge(vals, xhi + d, xhi)
+        Jbhi = best_here(vals, bhi)
     if not Jblo < np.inf:
         blo, Jblo = xlo, Jk[ilo]
     if not Jbhi < np.inf:
@@ -471,6 +480,26 @@ def stage_edges(problem, k, g0k, d, n, Jk, U, nxt) -> tuple[bool, np.ndarray, fl
     else:
         row[n] = Jk[n - 1]
     return True, row, blo, bhi
+
+
+def stage_edges2(problem, k, g0k, d, n, Jk, U, nxt) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
+    """template_general.edges2 in NumPy: (feasible, Jext (n + 1, ny + 1), BL, BH (ny + 1)): the
+    boundary lines of every layer; the scan between the nodes only when no layer has a
+    feasible node."""
+    yv = problem.second.node_values
+    ny = yv.size
+    Jext, BL, BH = np.full((n + 1, ny + 1), np.inf), np.full(ny + 1, np.inf), np.full(ny + 1, -np.inf)
+    some = False
+    for subcell in (False, True):
+        if subcell and some:
+            break
+        for m in range(ny):
+            def vals(xs, y=yv[m]):
+                return values2(problem, k, xs, np.full(xs.shape, y), U, nxt, np.inf)[0]
+            ok, Jext[:, m], BL[m], BH[m] = row_edges(vals, g0k, d, n, Jk[:, m], subcell)
+            some = some or ok
+    Jext[:, ny], BL[ny], BH[ny] = Jext[:, ny - 1], BL[ny - 1], BH[ny - 1]
+    return some, Jext, BL, BH
 
 
 def backward_pass(problem: StepProblem, grids: StageGrids):
@@ -492,9 +521,12 @@ def backward_pass(problem: StepProblem, grids: StageGrids):
             nxt = (Jext[k + 1], grids.g0[k + 1], BL[k + 1], BH[k + 1], d, n, yg, YL[k + 1], YH[k + 1])
             q, _, _, _ = values2(problem, k, X, Y, U, nxt, pen)
             Jk = np.minimum(q.min(axis=1), pen).reshape(n, ny)
-        if edges:
-            ok, Jext[k], BL[k], BH[k] = stage_edges(problem, k, g0k, d, n, Jk, U,
-                                               (Jext[k + 1], grids.g0[k + 1], BL[k + 1], BH[k + 1], d, n))
+        if edges and problem.second is None:
+            nxt = (Jext[k + 1], grids.g0[k + 1], BL[k + 1], BH[k + 1], d, n)
+            ok, Jext[k], BL[k], BH[k] = row_edges(lambda xs: values1(problem, k, xs, U, nxt, np.inf)[0], g0k, d, n,
+                                                  Jk, True)
+        elif edges:
+            ok, Jext[k], BL[k], BH[k] = stage_edges2(problem, k, g0k, d, n, Jk, U, nxt)
         else:
             ok = bool((Jk < np.inf).any())
             Jext[k] = pad(Jk)

@@ -18,9 +18,15 @@
 #
 # Infeasibility marker +inf, never NaN in results; no fastmath. Cost-to-go of the next stage:
 # linear interpolation in each state (bilinear for two states) on the next stage's grid with
-# the padding node(s) of core.terminal_cost. One state: the edge of the feasible region by
-# boundary lines (template_common._boundary_lines: bisection of the exact edge state and
-# virtual nodes), as the one-state engine. ``pen`` (finite: the penalty option) replaces every
+# the padding node(s) of core.terminal_cost. The edge of the feasible region in x by boundary
+# lines (template_common._boundary_lines: bisection of the exact edge state and virtual nodes),
+# as the one-state engine: one state, one pair per stage; two states, one pair per stage and y
+# node (layer), as the layered engine, a next state (x', y') admitted when y' lies in the next
+# stage's y range and x' inside the boundary lines of every layer it is read from (the y
+# direction keeps the conservative rule: a layer with no feasible node is not read). A
+# discrete second state (a gear, an on/off state: a step that returns only y node values) is
+# never interpolated in y, so each of its layers is a one-state problem with its own boundary
+# lines. ``pen`` (finite: the penalty option) replaces every
 # inadmissible transition's value and caps the cost-to-go, so that no state is infeasible and
 # the cost-to-go is interpolated next to infeasible states as well (DPM's rule); +inf: off.
 #
@@ -31,6 +37,7 @@
 
 import numpy as np
 from numba import njit, prange
+from numba.extending import overload
 
 from hevdp.dp.step_parts import as_float, jit_step
 
@@ -98,7 +105,47 @@ def _scan1(k, x, y, ctx, first):
     return best, arg, 0
 
 
-ENGINE_SCAN = _scan1
+def _scan(k, x, y, ctx, first):
+    """The ENGINE_SCAN of template_common: ``_scan1`` for one state (ctx of 6), ``_scan2`` for
+    two (ctx of 7), chosen when numba types the call."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(_scan)
+def _scan_typed(k, x, y, ctx, first):
+    if len(ctx) == 6:
+        return lambda k, x, y, ctx, first: _scan1(k, x, y, ctx, first)
+    return lambda k, x, y, ctx, first: _scan2(k, x, y, ctx, first)
+
+
+ENGINE_SCAN = _scan
+
+
+@njit(cache=True)
+def _row_edges(k, y, g0k, d, n, Jrow, Jext_row, ctx, iters, subcell):
+    """The boundary lines of one row (the nodes of stage k at y) from its node values Jrow:
+    Jext_row (n + 1, with the virtual nodes) and (feasible, lower, upper boundary state). A
+    row whose nodes are all infeasible is infeasible, or with ``subcell`` scanned between the
+    nodes (SUBCELL_SAMPLES per cell) for a feasible interval inside one cell."""
+    ilo, ihi = _feasible_nodes(Jrow, n)
+    if ilo >= 0:
+        blo, bhi = _boundary_lines(k, y, g0k, d, n, ilo, ihi, Jrow, Jext_row, ctx, iters)
+        return True, blo, bhi
+    for i in range(n + 1):
+        Jext_row[i] = INF
+    if not subcell:
+        return False, INF, -INF
+    samples = SUBCELL_SAMPLES
+    found, blo, bhi = _subcell_interval(k, y, g0k, d / samples, 1, (n - 1) * samples - 1, (n - 1) * samples, ctx,
+                                        iters)
+    if not found:
+        return False, INF, -INF
+    Jblo, _, _ = _best_at(k, blo, y, ctx)
+    Jbhi, _, _ = _best_at(k, bhi, y, ctx)
+    if not (Jblo < INF and Jbhi < INF):
+        return False, INF, -INF
+    _cell_line(g0k, d, n, blo, Jblo, bhi, Jbhi, Jext_row)
+    return True, blo, bhi
 
 
 @njit(cache=True, inline="always")
@@ -133,26 +180,10 @@ def stage1_serial(k, U, W, P, stage, nxt, pen, Jk):
 @njit(cache=True)
 def edges1(k, U, W, P, stage, nxt, Jk, Jext_k, iters):
     """The boundary lines of stage k from its node values Jk: Jext_k (n + 1, with the virtual
-    nodes) and the band (lower, upper boundary state). A stage whose nodes are all infeasible
-    is scanned between the nodes (SUBCELL_SAMPLES per cell) for a feasible interval inside one
-    cell. Returns (feasible, lower, upper)."""
+    nodes) and the band (lower, upper boundary state); a stage whose nodes are all infeasible
+    is scanned between the nodes (``_row_edges``). Returns (feasible, lower, upper)."""
     g0k, d, n = stage
-    ctx = (U, W, P, nxt, d, n)
-    ilo, ihi = _feasible_nodes(Jk, n)
-    if ilo < 0:
-        samples = SUBCELL_SAMPLES
-        found, blo, bhi = _subcell_interval(k, 0.0, g0k, d / samples, 1, (n - 1) * samples - 1,
-                                            (n - 1) * samples, ctx, iters)
-        if not found:
-            return False, 0.0, 0.0
-        Jblo, _, _ = _best_at(k, blo, 0.0, ctx)
-        Jbhi, _, _ = _best_at(k, bhi, 0.0, ctx)
-        if not (Jblo < INF and Jbhi < INF):
-            return False, 0.0, 0.0
-        _cell_line(g0k, d, n, blo, Jblo, bhi, Jbhi, Jext_k)
-        return True, blo, bhi
-    blo, bhi = _boundary_lines(k, 0.0, g0k, d, n, ilo, ihi, Jk, Jext_k, ctx, iters)
-    return True, blo, bhi
+    return _row_edges(k, 0.0, g0k, d, n, Jk, Jext_k, (U, W, P, nxt, d, n), iters, True)
 
 
 @njit(cache=True)
@@ -195,11 +226,11 @@ def forward1(x0, U, W, P, grid, store, pen):
 
 @njit(cache=True, inline="always")
 def _value2(k, x, y, u, w, P, nxt, yg, d, n, pen):
-    """``_value1`` for two states: the next state must lie in [bl, bh] x [yl, yh] (widened by
-    EPS_INDEX cells); bilinear interpolation, +inf where a read corner with a non-zero weight is
-    infeasible. nxt = (Jn, g0n, bl, bh, yl, yh), yg = (Y0, dy, ny). Returns (value, stage cost,
-    next x, next y)."""
-    Jn, g0n, bl, bh, yl, yh = nxt
+    """``_value1`` for two states: the next y must lie in [yl, yh] and the next x inside the
+    boundary lines [BLn[r], BHn[r]] of each layer r it is read from (each widened by EPS_INDEX
+    cells); bilinear interpolation. nxt = (Jn, g0n, BLn, BHn, yl, yh) (BLn, BHn: ny + 1, the
+    last a padding copy), yg = (Y0, dy, ny). Returns (value, stage cost, next x, next y)."""
+    Jn, g0n, BLn, BHn, yl, yh = nxt
     Y0, dy, ny = yg
     xs, cs = MODEL_STEP(k, (x, y), u, w, P)
     xn = as_float(xs[0])
@@ -207,16 +238,39 @@ def _value2(k, x, y, u, w, P, nxt, yg, d, n, pen):
     c = as_float(cs)
     tx = EPS_INDEX * d
     ty = EPS_INDEX * dy
-    if not (c < INF) or not (xn >= bl - tx) or not (xn <= bh + tx) or not (yn >= yl - ty) or not (yn <= yh + ty):
+    if not (c < INF) or not (yn >= yl - ty) or not (yn <= yh + ty):
+        return pen, c, xn, yn
+    my, fy = _clamped_split((yn - Y0) / dy, ny)
+    if not (xn >= BLn[my] - tx) or not (xn <= BHn[my] + tx):
+        return pen, c, xn, yn
+    if fy != 0.0 and (not (xn >= BLn[my + 1] - tx) or not (xn <= BHn[my + 1] + tx)):
         return pen, c, xn, yn
     mx, fx = _clamped_split((xn - g0n) / d, n)
-    my, fy = _clamped_split((yn - Y0) / dy, ny)
     v0 = _lerp1(Jn[:, my], mx, fx)
     if fy != 0.0:
         v1 = _lerp1(Jn[:, my + 1], mx, fx)
         v0 = v0 + fy * (v1 - v0)
     q = c + v0
     return (q if q < INF else INF), c, xn, yn
+
+
+@njit(cache=True)
+def _scan2(k, x, y, ctx, first):
+    """``_scan1`` for two states at (x, y); ctx = (U, W, P, nxt, yg, d, n)."""
+    U, W, P, nxt, yg, d, n = ctx
+    w = W[k]
+    best = INF
+    arg = -1
+    for j in range(U.shape[0]):
+        q, _, _, _ = _value2(k, x, y, CONTROLS_OF(U, j), w, P, nxt, yg, d, n, INF)
+        if first:
+            if q < INF:
+                return q, j, 0
+            continue
+        if q < best:
+            best = q
+            arg = j
+    return best, arg, 0
 
 
 @njit(cache=True, inline="always")
@@ -250,6 +304,35 @@ def stage2_serial(k, U, W, P, stage, nxt, yg, pen, Jk):
     for i in range(stage[2]):
         for m in range(ny):
             Jk[i, m] = _node2(k, i, m, U, w, P, stage, nxt, yg, pen)
+
+
+@njit(cache=True)
+def edges2(k, U, W, P, stage, nxt, yg, Jk, Jext_k, BLk, BHk, iters):
+    """The boundary lines of every layer (y node) m of stage k from its node values Jk[:, m]
+    into Jext_k[:, m] and BLk[m], BHk[m] (+inf, -inf: an infeasible layer), with the padding
+    layer ny. Only a stage whose nodes are all infeasible is scanned between the nodes
+    (``_row_edges``), layer by layer. Returns whether some layer is feasible."""
+    g0k, d, n = stage
+    Y0, dy, ny = yg
+    ctx = (U, W, P, nxt, yg, d, n)
+    row = np.empty(n)
+    out = np.empty(n + 1)
+    some = False
+    for subcell in (False, True):
+        if subcell and some:
+            break
+        for m in range(ny):
+            for i in range(n):
+                row[i] = Jk[i, m]
+            ok, BLk[m], BHk[m] = _row_edges(k, Y0 + m * dy, g0k, d, n, row, out, ctx, iters, subcell)
+            some = some or ok
+            for i in range(n + 1):
+                Jext_k[i, m] = out[i]
+    for i in range(n + 1):
+        Jext_k[i, ny] = Jext_k[i, ny - 1]
+    BLk[ny] = BLk[ny - 1]
+    BHk[ny] = BHk[ny - 1]
+    return some
 
 
 @njit(cache=True)
