@@ -82,3 +82,14 @@ def coulomb_1x2u(k, x, u, w, p):
 def uncompilable_step(k, x, u, w, p):
     """A step numba cannot compile (a Python object), for the error message."""
     return x + u, float(len(object().__class__.__name__)) * u
+
+
+def slow_onoff(k, x, u, w, p):
+    """x moves by at most p[0] (0.1 of a cell of the coarse grid), twice as fast with the engine
+    on; y a discrete on/off state (its step returns only the node values 0 and 1) switched by
+    b, with a start cost."""
+    x1, on = x
+    a, b = u
+    xn = x1 + 0.5 * p[0] * a * (1.0 + on) * (1.0 - 0.5 * x1)
+    c = (a - w[0]) ** 2 + 0.5 * x1 * x1 + 0.2 * b + 0.3 * b * (1.0 - on)
+    return (xn, b), c

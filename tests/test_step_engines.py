@@ -211,3 +211,68 @@ def test_a_step_numba_cannot_compile_is_an_input_error_naming_the_way_out():
     with pytest.raises(InputError, match=r"(?s)numba cannot compile the step function.*engine=\"prototype\" runs any"):
         solve(on_general(p), grids)
     assert solve(p, grids).cost == 0.0
+
+
+@pytest.mark.parametrize("states,controls", [(1, 1), (2, 1), (2, 2)])
+@pytest.mark.parametrize("seed", [2, 3])
+def test_boundary_lines_between_the_nodes_keep_the_brute_force_optimum(states, controls, seed):
+    """Final windows whose edges lie between the nodes: the boundary lines (one pair per stage,
+    and per y node with two states, where y stays on its nodes as a discrete layer) sit
+    between the nodes, and both engines still give the brute-force optimum."""
+    p = node_problem(seed, states, controls)
+    p = replace(p, x_final_tol=1.5 * DX,
+                second=None if states == 1 else replace(p.second, final_tol=1.5 * DY))
+    grids = StageGrids.full(0.0, 1.0, DX, p.n_stages)
+    best = brute_force(p)
+    assert np.isfinite(best)
+    proto = solve(p, grids)
+    comp = solve(on_general(p), grids)
+    assert proto.cost == pytest.approx(best, rel=1e-12, abs=1e-12)
+    assert comp.cost == pytest.approx(proto.cost, rel=1e-12, abs=1e-12)
+    _, BL, BH, *_ = general.backward_pass(on_general(p), grids)
+    pos = np.concatenate([BL[:-1].ravel(), BH[:-1].ravel()]) / DX
+    pos = pos[np.isfinite(pos)]
+    assert np.any(np.abs(pos - np.round(pos)) > 1e-6)       # some boundary state lies between nodes
+
+
+def slow_two_state(discrete: bool, **kw) -> StepProblem:
+    """Steps of at most 0.1 of a cell of the coarse grid (1/20) in the first state, a final
+    window 3 coarse nodes wide; the second state continuous (a temperature on 5 nodes) or
+    discrete (an engine on/off, its step returns only 0 or 1)."""
+    N = 60
+    W = np.random.default_rng(7).uniform(-1, 1, (N, 1))
+    a = np.linspace(-1, 1, 41)
+    if discrete:
+        step, ctrl, params = sm.slow_onoff, {"a": a, "b": [0.0, 1.0]}, np.array([0.1 / 20])
+        second = SecondState("on", (0.0, 1.0), 2, x0=0.0)
+    else:
+        step, ctrl, params = sm.smooth_2x1u, a, np.array([0.1 / 20 / 1.5, 0.0])
+        second = SecondState("heat", (0.0, 1.0), 5, x0=0.2)
+    return StepProblem(step=step, controls=ctrl, exo=W, params=params, x0=0.3, x_bounds=(0.0, 1.0), x_final=0.5,
+                       x_final_tol=1 / 20, second=second, **kw)
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_two_state_steps_below_a_grid_cell_are_solved_and_converge(discrete):
+    p = slow_two_state(discrete)
+    coarse = StageGrids.full(0.0, 1.0, 1 / 20, p.n_stages)
+    for r in (1, 2):
+        g = StageGrids.full(0.0, 1.0, 1 / (20 * r), p.n_stages)
+        proto, comp = solve(p, g), solve(on_general(p), g)
+        assert np.isfinite(proto.cost) and comp.cost == pytest.approx(proto.cost, rel=1e-12)
+        assert np.array_equal(comp.control_index, proto.control_index)
+        assert np.allclose(comp.x, proto.x, rtol=0, atol=1e-12) and np.allclose(comp.y, proto.y, rtol=0, atol=1e-12)
+    costs = [solve(on_general(p), StageGrids.full(0.0, 1.0, 1 / (20 * r), p.n_stages)).cost
+             for r in (1, 2, 4, 8, 16, 32)]
+    diffs = np.abs(np.diff(costs))
+    assert diffs[-1] < 0.2 * diffs[0] and diffs[-1] < 1e-3 * abs(costs[-1])
+    if discrete:
+        assert set(np.unique(comp.y)) <= {0.0, 1.0}
+    # without boundary lines the same problem is refused, and the message names the grid as the cause
+    with pytest.raises(InfeasibleError, match="the cause may be the grid.*of a grid cell.*boundary_lines=True"):
+        solve(slow_two_state(discrete, boundary_lines=False), coarse)
+    # the penalty solves it too, on both engines alike
+    pen = solve(slow_two_state(discrete, penalty=1e3), coarse)
+    assert abs(pen.x[-1] - 0.5) <= 1 / 20 + 1e-9
+    assert solve(slow_two_state(discrete, penalty=1e3, engine="general"), coarse).cost == pytest.approx(pen.cost,
+                                                                                                         rel=1e-12)
