@@ -44,7 +44,7 @@ def three_controls(U, j):
 CONTROLS_OF = {1: "one_control", 2: "two_controls", 3: "three_controls"}
 
 
-def jit_step(fn):
+def jit_step(fn, inline: bool = False):
     """The model's step function for the general kernel: numba-compiled, with the
     plain Python helper functions of its own module that it calls (directly or through other
     helpers) compiled as well, so that a model needs no numba decorator at all. The model's
@@ -60,7 +60,7 @@ def jit_step(fn):
             return done[f]
         glb = dict(f.__globals__)
         copy = pytypes.FunctionType(f.__code__, glb, f.__name__, f.__defaults__, f.__closure__)
-        out = _njit(copy)
+        out = _njit(copy, inline="always") if inline and f is top else _njit(copy)
         done[f] = out
         for name in _names(f.__code__):
             v = glb.get(name)
@@ -68,7 +68,8 @@ def jit_step(fn):
                 glb[name] = jitted(v)
         return out
 
-    fn_module = getattr(getattr(fn, "py_func", fn), "__module__", None)
+    top = getattr(fn, "py_func", fn)
+    fn_module = getattr(top, "__module__", None)
     return jitted(fn)
 
 

@@ -6,9 +6,12 @@
 # the model's step function as MODEL_STEP_SOURCE and of CONTROLS_OF (``hevdp.dp.step_parts``:
 # one_control, two_controls or three_controls), the template_common line the shared helpers
 # (bisection, boundary lines, sub-cell intervals). MODEL_STEP is the step compiled by
-# ``step_parts.jit_step`` and called from the loops (numba then caches the kernels with it; not
-# inlined at numba's level: parfor array analysis rejects a pair of next states mixing floats
-# and the 0-d arrays of ``np.where``). A step from ``__main__`` comes as source in place of the
+# ``step_parts.jit_step``, inlined at numba's level into the functions that loop over the
+# controls (numba then caches the kernels with it): the per-node functions ``_node1`` /
+# ``_node2`` are functions of their own, called from the parallel loops, not inlined into them
+# (parfor array analysis rejects a pair of next states mixing floats and the 0-d arrays of
+# ``np.where``). Inlined, the model's code runs in the control loop without a call per
+# transition (docs/dev/notes.md). A step from ``__main__`` comes as source in place of the
 # import (``general.main_source``). Never imported as it stands.
 #
 # Model contract: MODEL_STEP(k, x, u, w, p) -> (x_next, cost). One state: x and x_next floats;
@@ -44,7 +47,7 @@ from hevdp.dp.step_parts import as_float, jit_step
 #include model imports
 #include template_common
 
-MODEL_STEP = jit_step(MODEL_STEP_SOURCE)
+MODEL_STEP = jit_step(MODEL_STEP_SOURCE, inline=True)
 
 
 @njit(cache=True, inline="always")
@@ -148,7 +151,7 @@ def _row_edges(k, y, g0k, d, n, Jrow, Jext_row, ctx, iters, subcell):
     return True, blo, bhi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _node1(k, i, U, w, P, stage, nxt, pen):
     """The cost-to-go at node i of stage k: the minimum over every control combination."""
     g0k, d, n = stage
@@ -273,7 +276,7 @@ def _scan2(k, x, y, ctx, first):
     return best, arg, 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _node2(k, i, m, U, w, P, stage, nxt, yg, pen):
     """The cost-to-go at node (i, m) of stage k: the minimum over every control combination."""
     g0k, d, n = stage
