@@ -114,8 +114,9 @@ class Solution:
     (interpolated J(0, x0), equals ``cost`` up to interpolation error), bounds_lo / bounds_hi
     (boundary lines, N + 1). Layered engine: y (secondary states, N + 1), control2_index,
     control2 (the second control), bounds (lower bounds evaluated by the branch and bound).
-    Step problems: y and control2 (a second state and control, when there are), named (every
-    state and control by the model's own names; ``sol["soc"]``)."""
+    Step problems: bounds_lo / bounds_hi per stage (two states: (N + 1, ny), per layer), y and
+    control2 (a second state and control, when there are), named (every state and control by
+    the model's own names; ``sol["soc"]``)."""
 
     x: np.ndarray
     control_index: np.ndarray

@@ -15,11 +15,13 @@ second continuous state, a ``SecondState``. The same problem runs
 
 Both engines follow one rule, so they give the same optimum (to rounding of the model's own
 arithmetic): the next state may be any function of state, control and inputs; the cost-to-go
-of the next stage is interpolated at it, linearly in each state. One state: the edge of the
-feasible region by boundary lines (the lowest and highest feasible state of each stage by
-bisection, and virtual nodes that make the interpolation exact up to them, as the one-state
-engine, ``docs/engine.md``), so that a problem whose steps move the state by less than a grid
-cell is solved. Two states: a cell with an infeasible corner is infeasible (conservative).
+of the next stage is interpolated at it, linearly in each state. The edge of the feasible
+region in the (first) state by boundary lines (the lowest and highest feasible state of each
+stage by bisection, and virtual nodes that make the interpolation exact up to them, as the
+one-state engine, ``docs/engine.md``), so that a problem whose steps move the state by less
+than a grid cell is solved; with two states one pair per stage and node of the second state
+(a layer; a discrete second state, whose step returns only node values, reads one layer),
+as the layered engine. The second state's own edge is a node (conservative).
 ``penalty`` (a finite cost) instead gives every inadmissible transition that cost and caps the
 cost-to-go at it (DPM's rule): nothing is infeasible in the backward pass, the trajectory is
 checked afterwards.
@@ -92,9 +94,9 @@ class StepProblem(BaseProblem):
     state, ``hevdp.dp.shift_step``, else the general kernel, ``hevdp.dp.general``) or "general"
     (the general kernel). increment_independent_of_x: a promise that x_next - x does not
     depend on x (spot-checked; None: the spot check decides; False: never the shift engine).
-    boundary_lines: the exact edge of the feasible region (one state; False: the conservative
-    interpolation next to infeasible nodes). penalty: a finite cost for inadmissible
-    transitions instead of +inf (None: off).
+    boundary_lines: the exact edge of the feasible region in the first state (per layer of a
+    second state; False: the conservative interpolation next to infeasible nodes). penalty: a
+    finite cost for inadmissible transitions instead of +inf (None: off).
     exo (row k is the step's w; an int N: N stages without inputs), x0, x_bounds, x_final,
     x_final_tol, terminal_weight, explain: ``core.BaseProblem``."""
 
