@@ -6,12 +6,12 @@ one-state shift engine instead when the increment does not depend on the state,
 
 The rule is the NumPy prototype's (``hevdp.dp.prototype``: interpolation of the next stage's
 cost-to-go at the next state, linear in each state; boundary lines in x, per layer of a
-second state; the penalty option), so both give the same optimum. The kernel module is generated once per model (the
-step's module and name, the number of controls) and cached on disk (``codegen``): the first
-solve compiles it (a line on standard error says so, with the time it took last time), later
-ones load it. The kernel module imports the step function by name from its module; one
-defined in a notebook or in a script's ``__main__`` is copied into it as source, with what it
-reads there (``main_source``).
+second state; the penalty option), so both give the same optimum. The kernel module is
+generated once per model (the step's module and name, the number of controls) and cached on
+disk (``codegen``): the first solve compiles it (a line on standard error says so, with the
+time it took last time), later ones load it. The kernel module imports the step function by
+name from its module; one defined in a notebook or in a script's ``__main__`` is copied into
+it as source, with what it reads there (``main_source``).
 
 What the compile costs: the kernel module holds only what a step model uses, and each entry
 point (one backward stage, its serial twin, the boundary lines of a stage, the forward pass;

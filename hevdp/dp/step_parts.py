@@ -49,7 +49,9 @@ def jit_step(fn, inline: bool = False):
     plain Python helper functions of its own module that it calls (directly or through other
     helpers) compiled as well, so that a model needs no numba decorator at all. The model's
     module is not changed: the compiled copies call each other through a globals mapping of
-    their own. A numba function (``@njit``) is compiled from its Python source the same way."""
+    their own. A numba function (``@njit``) is compiled from its Python source the same way.
+    ``inline``: the step itself is inlined at numba's level where it is called (its helpers
+    stay calls)."""
     from numba import njit as _njit
 
     done: dict = {}
