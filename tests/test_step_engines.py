@@ -61,10 +61,8 @@ def brute_force(p: StepProblem) -> float:
     return best
 
 
-@pytest.mark.parametrize("states,controls", [(1, 1), (1, 2), (2, 1), (2, 2)])
-@pytest.mark.parametrize("seed", [0, 1])
-def test_prototype_and_compiled_equal_brute_force(states, controls, seed):
-    p = node_problem(seed, states, controls)
+def both_equal_brute_force(p: StepProblem) -> tuple:
+    """(prototype, general kernel) solutions of p on the DX grid, both at its brute-force optimum."""
     grids = StageGrids.full(0.0, 1.0, DX, p.n_stages)
     best = brute_force(p)
     assert np.isfinite(best)
@@ -72,6 +70,14 @@ def test_prototype_and_compiled_equal_brute_force(states, controls, seed):
     comp = solve(on_general(p), grids)
     assert proto.cost == pytest.approx(best, rel=1e-12, abs=1e-12)
     assert comp.cost == pytest.approx(proto.cost, rel=1e-12, abs=1e-12)
+    return proto, comp
+
+
+@pytest.mark.parametrize("states,controls", [(1, 1), (1, 2), (2, 1), (2, 2)])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_prototype_and_compiled_equal_brute_force(states, controls, seed):
+    p = node_problem(seed, states, controls)
+    proto, comp = both_equal_brute_force(p)
     assert np.array_equal(comp.control_index, proto.control_index)
     # results by the model's own names
     assert np.array_equal(comp["level"], comp.x)
@@ -222,14 +228,8 @@ def test_boundary_lines_between_the_nodes_keep_the_brute_force_optimum(states, c
     p = node_problem(seed, states, controls)
     p = replace(p, x_final_tol=1.5 * DX,
                 second=None if states == 1 else replace(p.second, final_tol=1.5 * DY))
-    grids = StageGrids.full(0.0, 1.0, DX, p.n_stages)
-    best = brute_force(p)
-    assert np.isfinite(best)
-    proto = solve(p, grids)
-    comp = solve(on_general(p), grids)
-    assert proto.cost == pytest.approx(best, rel=1e-12, abs=1e-12)
-    assert comp.cost == pytest.approx(proto.cost, rel=1e-12, abs=1e-12)
-    _, BL, BH, *_ = general.backward_pass(on_general(p), grids)
+    both_equal_brute_force(p)
+    _, BL, BH, *_ = general.backward_pass(on_general(p), StageGrids.full(0.0, 1.0, DX, p.n_stages))
     pos = np.concatenate([BL[:-1].ravel(), BH[:-1].ravel()]) / DX
     pos = pos[np.isfinite(pos)]
     assert np.any(np.abs(pos - np.round(pos)) > 1e-6)       # some boundary state lies between nodes
@@ -252,6 +252,7 @@ def slow_two_state(discrete: bool, **kw) -> StepProblem:
                        x_final_tol=1 / 20, second=second, **kw)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("discrete", [False, True])
 def test_two_state_steps_below_a_grid_cell_are_solved_and_converge(discrete):
     p = slow_two_state(discrete)
