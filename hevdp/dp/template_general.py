@@ -87,17 +87,36 @@ def _value1(k, x, u, w, P, nxt, d, n, pen):
     return (q if q < INF else INF), c, xn
 
 
+def _value_of(k, x, y, j, ctx):
+    """The value of control combination j at state x (one state, ctx of 6: y ignored) or (x, y)
+    (two states, ctx of 7), inadmissible +inf: ``_value1`` or ``_value2``, chosen when numba
+    types the call."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(_value_of)
+def _value_of_typed(k, x, y, j, ctx):
+    if len(ctx) == 6:
+        def one(k, x, y, j, ctx):
+            U, W, P, nxt, d, n = ctx
+            return _value1(k, x, CONTROLS_OF(U, j), W[k], P, nxt, d, n, INF)[0]
+        return one
+
+    def two(k, x, y, j, ctx):
+        U, W, P, nxt, yg, d, n = ctx
+        return _value2(k, x, y, CONTROLS_OF(U, j), W[k], P, nxt, yg, d, n, INF)[0]
+    return two
+
+
 @njit(cache=True)
-def _scan1(k, x, y, ctx, first):
+def _scan(k, x, y, ctx, first):
     """The ENGINE_SCAN of template_common (boundary lines, bisection): every control
-    combination at state x (y ignored); ctx = (U, W, P, nxt, d, n). first: return at the first
-    admitted one."""
-    U, W, P, nxt, d, n = ctx
-    w = W[k]
+    combination at state x (one state, ctx = (U, W, P, nxt, d, n)) or (x, y) (two states, ctx =
+    (U, W, P, nxt, yg, d, n)). first: return at the first admitted one."""
     best = INF
     arg = -1
-    for j in range(U.shape[0]):
-        q, _, _ = _value1(k, x, CONTROLS_OF(U, j), w, P, nxt, d, n, INF)
+    for j in range(ctx[0].shape[0]):
+        q = _value_of(k, x, y, j, ctx)
         if first:
             if q < INF:
                 return q, j, 0
@@ -106,19 +125,6 @@ def _scan1(k, x, y, ctx, first):
             best = q
             arg = j
     return best, arg, 0
-
-
-def _scan(k, x, y, ctx, first):
-    """The ENGINE_SCAN of template_common: ``_scan1`` for one state (ctx of 6), ``_scan2`` for
-    two (ctx of 7), chosen when numba types the call."""
-    raise NotImplementedError("compiled only")
-
-
-@overload(_scan)
-def _scan_typed(k, x, y, ctx, first):
-    if len(ctx) == 6:
-        return lambda k, x, y, ctx, first: _scan1(k, x, y, ctx, first)
-    return lambda k, x, y, ctx, first: _scan2(k, x, y, ctx, first)
 
 
 ENGINE_SCAN = _scan
@@ -255,25 +261,6 @@ def _value2(k, x, y, u, w, P, nxt, yg, d, n, pen):
         v0 = v0 + fy * (v1 - v0)
     q = c + v0
     return (q if q < INF else INF), c, xn, yn
-
-
-@njit(cache=True)
-def _scan2(k, x, y, ctx, first):
-    """``_scan1`` for two states at (x, y); ctx = (U, W, P, nxt, yg, d, n)."""
-    U, W, P, nxt, yg, d, n = ctx
-    w = W[k]
-    best = INF
-    arg = -1
-    for j in range(U.shape[0]):
-        q, _, _, _ = _value2(k, x, y, CONTROLS_OF(U, j), w, P, nxt, yg, d, n, INF)
-        if first:
-            if q < INF:
-                return q, j, 0
-            continue
-        if q < best:
-            best = q
-            arg = j
-    return best, arg, 0
 
 
 @njit(cache=True)
