@@ -7,7 +7,7 @@ HEVDP  := $(BIN)/hevdp
 # Extra cycle folders (cycles/PROVENANCE.md); the shared data set's copies if present.
 export HEVDP_CYCLE_PATH ?= $(shell [ -d ../shared/cycles ] && cd ../shared/cycles && pwd)
 
-.PHONY: run test bench setup reproduce reproduce-quick models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop causal architectures cycle-library clean help
+.PHONY: run test bench setup reproduce reproduce-quick models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop causal realtime architectures cycle-library clean help
 
 help:
 	@echo "make test       set up .venv and run the test suite"
@@ -112,6 +112,12 @@ causal: $(STAMP)
 	@mkdir -p results/tables && cp results/causal/tables/causal.md results/tables/ \
 	  && cp results/causal_fuelcell/tables/causal.md results/tables/causal_fuelcell.md \
 	  && cp results/causal_parallel/tables/causal.md results/tables/causal_parallel.md
+
+# SDP, shortest-path SDP, DP-horizon MPC, DP rules and A-ECMS, each trained on the other bus cycles and
+# tested on the one left out, against its DP optimum (docs/realtime.md)
+realtime: $(STAMP)
+	$(HEVDP) run configs/realtime.yaml --out results/realtime --force
+	@mkdir -p results/tables && cp results/realtime/tables/realtime.md results/tables/
 
 cost-tables:
 	@mkdir -p results/tables && cp results/cost_optimal/tables/*.md results/tables/ && echo "tables -> results/tables/"

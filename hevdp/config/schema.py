@@ -570,6 +570,132 @@ class CausalConfig(_Strict):
         return v
 
 
+REALTIME_STRATEGIES = ("sdp", "sdp_shortest_path", "mpc_preview", "mpc_forecast", "rules", "aecms")
+
+
+def _increasing(v: list[float]) -> list[float]:
+    if len(v) < 1 or any(b <= a for a, b in zip(v, v[1:])):
+        raise ValueError("needs one or more edges in increasing order")
+    return v
+
+
+class MarkovConfig(_Strict):
+    """The disturbance's Markov chain of the stochastic DP (thesis 4.2, eq. 4.9): its state is
+    the bin of (speed, demand power); transitions counted over the training cycles' steps."""
+
+    speed_edges_kmh: list[float] = Field(default_factory=lambda: [2.0, 15.0, 30.0, 45.0],
+                                         description="inner edges of the speed bins, km/h (below the first: standstill)")
+    demand_edges_kW: list[float] = Field(default_factory=lambda: [-100.0, -50.0, -20.0, 0.0, 20.0, 50.0, 100.0, 150.0],
+                                         description="inner edges of the demand-power bins (source + battery), kW")
+    smoothing: float = Field(1e-3, ge=0, le=1e3, description="pseudo-count added to every transition of a visited "
+                                                             "state's row (unseen transitions), -")
+
+    @field_validator("speed_edges_kmh", "demand_edges_kW")
+    @classmethod
+    def _edges(cls, v):
+        return _increasing(v)
+
+
+class SdpConfig(_Strict):
+    """Value iteration of the stochastic DP (eq. 4.11)."""
+
+    gamma: float = Field(0.995, gt=0, le=1, description="discount factor gamma of eq. 4.11, in (0, 1]")
+    tol: float = Field(1e-6, gt=0, le=1, description="sup-norm change of the value function that ends value iteration, L")
+    max_iter: int = Field(20000, ge=1, le=1000000, description="value-iteration sweeps at most")
+    soc_step: float = Field(5e-3, gt=0, le=0.1, description="SOC grid spacing of the policy, -")
+
+
+class MpcConfig(_Strict):
+    """DP over a receding horizon (thesis 3.3.2): at each step a DP over the next H s of a
+    forecast demand, the first control applied."""
+
+    horizons_s: list[float] = Field(default_factory=lambda: [10.0, 30.0, 60.0], description="horizons H, s")
+    forecast: Literal["constant_speed", "markov"] = Field(
+        "constant_speed", description="the causal forecast of mpc_forecast (mpc_preview: the cycle itself)")
+    terminal: Literal["equivalence", "sdp"] = Field(
+        "equivalence", description="terminal cost at the horizon's end: the training cycles' equivalence factor "
+                                   "times the battery energy, or the SDP's cost-to-go")
+    soc_step: float = Field(2e-3, gt=0, le=0.1, description="SOC grid spacing of each horizon's DP, -")
+
+    @field_validator("horizons_s")
+    @classmethod
+    def _horizons(cls, v):
+        if not v or any(h <= 0 for h in v):
+            raise ValueError("needs one or more horizons > 0")
+        return v
+
+
+class RulesConfig(_Strict):
+    """A look-up table current(SOC, v, P_DEM) of the DP optima of the training cycles (3.3.3)."""
+
+    soc_edges: list[float] = Field(default_factory=lambda: [0.8, 0.83, 0.85, 0.87, 0.9],
+                                   description="inner edges of the SOC bins, -")
+    speed_edges_kmh: list[float] = Field(default_factory=lambda: [2.0, 15.0, 30.0, 45.0],
+                                         description="inner edges of the speed bins, km/h")
+    demand_edges_kW: list[float] = Field(default_factory=lambda: [-100.0, -50.0, -20.0, 0.0, 20.0, 50.0, 100.0, 150.0],
+                                         description="inner edges of the demand-power bins, kW")
+
+    @field_validator("soc_edges", "speed_edges_kmh", "demand_edges_kW")
+    @classmethod
+    def _edges(cls, v):
+        return _increasing(v)
+
+
+class RealtimeAecmsConfig(_Strict):
+    """The A-ECMS of eq. 3.43-3.44 as the baseline; s_0 from the training cycles."""
+
+    soc_ref: float = Field(0.85, ge=0, le=1, description="SOC_ref of eq. 3.43, -")
+    soc_min: float = Field(0.75, ge=0, lt=1, description="SOC_min of eq. 3.43, -")
+    n_soc: int = Field(1, ge=0, le=10, description="order n_SOC of the P-term")
+    soc_tol: float = Field(0.01, gt=0, le=1, description="SOC_tol of the I-term's tanh, -")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not self.soc_min < self.soc_ref:
+            raise ValueError(f"soc_min ({self.soc_min:g}) must be < soc_ref ({self.soc_ref:g})")
+        return self
+
+
+class RealtimeConfig(_Strict):
+    """Real-time strategies from the optimum, trained on some cycles and tested on others
+    (docs/realtime.md)."""
+
+    strategies: list[Literal[REALTIME_STRATEGIES]] = Field(default_factory=lambda: list(REALTIME_STRATEGIES),
+                                                           description="strategies to train and test")
+    split: Literal["leave_one_out", "fixed"] = Field(
+        "leave_one_out", description="leave_one_out: each cycle of cycle.name tested, trained on the other cycles of "
+                                     "train_cycles; fixed: trained on train_cycles, tested on cycle.name")
+    train_cycles: list[str] | None = Field(None, description="the training cycles (leave_one_out: the pool, null: "
+                                                             "cycle.name; fixed: required, none of cycle.name)")
+    markov: MarkovConfig = MarkovConfig()
+    sdp: SdpConfig = SdpConfig()
+    shortest_path: SdpConfig = SdpConfig(gamma=1.0)
+    mpc: MpcConfig = MpcConfig()
+    rules: RulesConfig = RulesConfig()
+    ecms: EcmsConfig = EcmsConfig()
+    aecms: RealtimeAecmsConfig = RealtimeAecmsConfig()
+
+    @field_validator("strategies")
+    @classmethod
+    def _nonempty(cls, v):
+        if not v:
+            raise ValueError("needs one or more strategies")
+        return v
+
+    @field_validator("train_cycles")
+    @classmethod
+    def _train(cls, v):
+        if v is not None and not v:
+            raise ValueError("the training set is empty: needs one or more cycles (or null: the cycles of cycle.name)")
+        return v
+
+    @model_validator(mode="after")
+    def _fixed(self):
+        if self.split == "fixed" and self.train_cycles is None:
+            raise ValueError("train_cycles: split fixed needs the training set (the cycles to train on)")
+        return self
+
+
 class ArchitecturesConfig(_Strict):
     """Comparison of vehicle architectures at equal battery (docs/architectures.md)."""
 
@@ -595,6 +721,7 @@ class StudyConfig(_Strict):
     motors: MotorSizingConfig = MotorSizingConfig()
     causal: CausalConfig = CausalConfig()
     architectures: ArchitecturesConfig = ArchitecturesConfig()
+    realtime: RealtimeConfig = RealtimeConfig()
     soc0: float = Field(0.85, ge=0, le=1, description="initial SOC")
     soc_final: float | None = Field(0.85, ge=0, le=1, description="final SOC (null: free, periodic study)")
     soc_min: float = Field(0.0, ge=0, lt=1, description="lowest admissible SOC")
@@ -619,6 +746,9 @@ class StudyConfig(_Strict):
                 if not self.soc_min <= v <= self.soc_max:
                     raise ValueError(f"study.causal.{key} = {v:g} outside the SOC window [soc_min, soc_max] = "
                                      f"[{self.soc_min:g}, {self.soc_max:g}]")
+        if self.kind == "realtime" and not self.soc_min <= self.realtime.aecms.soc_ref <= self.soc_max:
+            raise ValueError(f"study.realtime.aecms.soc_ref = {self.realtime.aecms.soc_ref:g} outside the SOC window "
+                             f"[soc_min, soc_max] = [{self.soc_min:g}, {self.soc_max:g}]")
         return self
 
 

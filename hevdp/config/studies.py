@@ -43,6 +43,12 @@ STUDIES: tuple[Study, ...] = (
           make=(("start-stop", "engine start/stop over t_idle,min (thesis 6.6): Figs. 6.29/6.30 -> results/start_stop/"),)),
     Study("causal", "causal strategies against the DP optimum", "benchmark", ALL_ARCHITECTURES,
           make=(("causal", "causal strategies (thermostat, ECMS, A-ECMS) against the DP optimum (ch. 3), three buses -> results/causal*/"),)),
+    # not in the report: the thesis names these strategies and studies none of them (SDP "excluded
+    # in this thesis", 4.2); series only: trained and tested on the series bus alone
+    Study("realtime", "real-time strategies from the optimum (SDP, DP-horizon MPC, DP rules), leave-one-out",
+          "4.2, 3.3", SERIES, sweep=False, report=False,
+          make=(("realtime", "SDP, MPC, DP rules and A-ECMS trained on the other bus cycles -> results/realtime/ "
+                             "(docs/realtime.md)"),)),
     Study("architectures", "series, parallel and fuel-cell bus at equal battery", "comparison", ALL_ARCHITECTURES,
           report=False, make=(("architectures", "series vs parallel vs fuel-cell bus at equal battery -> results/architectures/ (docs/architectures.md)"),
                                ("cycle-library", "reference, parallel and fuel-cell bus on every bus cycle of the library -> results/cycle_library/"))),

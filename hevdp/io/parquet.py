@@ -42,7 +42,7 @@ _SUFFIX_UNITS = [
     ("_J_per_mol", "J/mol"), ("_kWh", "kWh"), ("_kW", "kW"), ("_W", "W"), ("_kmh", "km/h"), ("_km", "km"),
     ("_Ah", "Ah"), ("_A", "A"), ("_V", "V"), ("_ohm", "ohm"), ("_Nm", "N m"), ("_rpm", "rpm"),
     ("_degC", "degC"), ("_K", "K"), ("_F", "F"), ("_kg", "kg"), ("_s", "s"), ("_h", "h"),
-    ("_L", "L"), ("_m", "m"), ("_pct", "%"),
+    ("_L", "L"), ("_m", "m"), ("_pct", "%"), ("_bytes", "B"),
 ]
 _NAMED_UNITS = {
     "cost_objective": "objective units: L (fuel) or L + beta I^2/1e5 (cost, eq. 6.4)",

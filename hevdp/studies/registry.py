@@ -16,6 +16,7 @@ STUDIES = {"reference": ("reference", "run_reference"), "periodic": ("reference"
            "cost_optimal": ("cost_optimal", "run_cost_optimal"), "sizing_sources": ("sizing_sources", "run_sizing_sources"),
            "thermal": ("thermal", "run_thermal"), "start_stop": ("start_stop", "run_start_stop"),
            "sizing_motors": ("sizing_motors", "run_sizing_motors"), "causal": ("causal", "run_causal"),
+           "realtime": ("realtime", "run_realtime"),
            "architectures": ("architectures", "run_architectures")}
 
 

@@ -1,0 +1,31 @@
+# Real-time strategies from the optimum (docs/realtime.md): for each bus cycle, stochastic DP
+# (discounted and shortest-path), DP-horizon MPC (perfect preview and a causal forecast), a
+# look-up table fitted to DP optima and the A-ECMS, each trained on the other cycles of the
+# list (leave-one-out) and tested on the one left out against its DP optimum (SOC-corrected).
+name: realtime
+description: SDP, DP-horizon MPC, DP rules and A-ECMS trained on the other bus cycles, tested on one
+vehicle:
+  base: vehicles/series_bus.yaml
+cycle:
+  name: [braunschweig, manhattan, orange_county]
+  dt_s: 1.0
+objective:
+  kind: fuel
+solver:
+  method: idp
+  soc_step: 1.0e-3
+  current_step_A: 2.0
+  current_min_A: -120
+  current_max_A: 480
+  iterations: 5
+  reduction_factor: 0.5
+study:
+  kind: realtime
+  soc0: 0.85
+  soc_final: 0.85
+  realtime:
+    strategies: [sdp, sdp_shortest_path, mpc_preview, mpc_forecast, rules, aecms]
+    split: leave_one_out
+    train_cycles: null              # the cycles of cycle.name
+    ecms: {s_min: 1.0, s_max: 8.0, soc_tolerance: 1.0e-3}
+    aecms: {soc_ref: 0.85, soc_min: 0.75, n_soc: 1, soc_tol: 0.01}

@@ -1,0 +1,76 @@
+"""Figures of the real-time study (docs/realtime.md): the stochastic DP's policy as heat maps
+(battery current over SOC x demand power at a few speeds), the SOC of every strategy over the
+DP optimum per held-out cycle, and the gap to the optimum against the MPC horizon."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import style
+from .causal import soc_over_optimum
+from .common import save
+
+
+@style.styled
+def policy_heatmaps(soc: np.ndarray, demand_kW: np.ndarray, current_A: np.ndarray, speed_labels: list[str],
+                    title: str, path: Path) -> Path:
+    """One panel per speed: the policy's battery current (A; positive discharges) over SOC
+    (y, ``soc``: n_soc nodes) and demand power (x, ``demand_kW``: the n_demand bins' centres);
+    ``current_A`` is (n_speed, n_soc, n_demand), NaN where the Markov state was never visited."""
+    n = current_A.shape[0]
+    fig, axes = style.subplots(1, n, figsize=style.size("page", height=2.4), sharey=True, squeeze=False)
+    finite = current_A[np.isfinite(current_A)]
+    lim = float(np.max(np.abs(finite))) if finite.size else 1.0
+    x = np.arange(demand_kW.size)
+    mesh = None
+    for q, ax in enumerate(axes.flat):
+        mesh = ax.pcolormesh(x, soc, np.ma.masked_invalid(current_A[q]), cmap="RdBu_r", vmin=-lim, vmax=lim,
+                             shading="nearest")
+        ax.set_xticks(x, [f"{v:.0f}" for v in demand_kW], rotation=90, fontsize=6)
+        ax.set_title(speed_labels[q], loc="left", fontsize=7)
+        ax.set_xlabel("demand power (kW, bin centre)")
+        ax.grid(False)
+    axes[0, 0].set_ylabel("SOC (-)")
+    if mesh is not None:
+        fig.colorbar(mesh, ax=axes[0, -1], label="battery current (A)")
+    fig.suptitle(f"{title}: SDP policy (white: Markov state not seen in training)", x=0.01, ha="left")
+    return save(fig, path)
+
+
+@style.styled
+def gap_over_horizon(summary: pd.DataFrame, path: Path) -> Path:
+    """The MPC's gap to the optimum (%) over its horizon H (s), one line per held-out cycle
+    and forecast; perfect preview solid, the causal forecast dashed."""
+    ok = summary[summary["feasible"] & summary["strategy"].str.startswith("mpc_")]
+    fig, ax = style.subplots(figsize=style.size("column", aspect=0.75))
+    for q, (cycle, g) in enumerate(ok.groupby("cycle", sort=False)):
+        for kind, ls in (("mpc_preview", "-"), ("mpc_forecast", "--")):
+            h = g[g["strategy"].str.startswith(kind + ":")].sort_values("horizon_s")
+            if len(h):
+                ax.plot(h["horizon_s"], h["gap_to_optimum_pct"], ls, marker="o", color=style.cycle_color(cycle, q),
+                        label=f"{style.cycle_name(cycle)}, {kind[4:]}")
+    ax.axhline(0.0, color="black", lw=0.8)
+    ax.set_xlabel("MPC horizon H (s)")
+    ax.set_ylabel("gap to the DP optimum (%)")
+    ax.set_title("DP-horizon MPC against the optimum")
+    if ax.get_legend_handles_labels()[0]:
+        style.legend_right(ax)
+    return save(fig, path)
+
+
+def realtime_figures(summary: pd.DataFrame, traces: dict[str, pd.DataFrame],
+                     policies: dict[str, dict], pdir: Path) -> list[Path]:
+    """``traces``: per held-out cycle its trajectory (``soc`` of the optimum, ``soc_<strategy>``);
+    ``policies``: per held-out cycle the arguments of ``policy_heatmaps`` but ``title``/``path``."""
+    paths = []
+    for name, traj in traces.items():
+        paths.append(soc_over_optimum(traj, style.cycle_name(name), pdir / f"soc_{style.slug(name)}.png"))
+    for name, p in policies.items():
+        paths.append(policy_heatmaps(title=f"trained without {style.cycle_name(name)}",
+                                     path=pdir / f"policy_{style.slug(name)}.png", **p))
+    if summary["strategy"].str.startswith("mpc_").any():
+        paths.append(gap_over_horizon(summary, pdir / "gap_over_horizon.png"))
+    return paths
