@@ -319,7 +319,7 @@ def realtime_tables(summary: pd.DataFrame) -> str:
              "A-ECMS: the ECMS bisections for s_0); policy: bytes stored; per step: compute time of one decision "
              "(mean / max). mpc_preview knows the test cycle's next H s (an upper bound, not causal).", "",
              "| test cycle | strategy | trained on | gap (%) | fuel (l) | corrected (l) | SOC_N | training (s) | "
-             "policy (kB) | per step mean (ms) | per step max (ms) |",
+             "policy (B) | per step mean (ms) | per step max (ms) |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in summary.iterrows():
         if not r["feasible"]:
@@ -328,7 +328,7 @@ def realtime_tables(summary: pd.DataFrame) -> str:
             continue
         lines.append(f"| {r['cycle']} | {r['strategy']} | {r['train_cycles']} | {r['gap_to_optimum_pct']:.2f} | "
                      f"{r['fuel_L']:.4f} | {r['fuel_corrected_L']:.4f} | {r['soc_final']:.4f} | "
-                     f"{_f(r['training_s'], '.2f')} | {int(r["policy_bytes"])} | "
+                     f"{_f(r['training_s'], '.2f')} | {int(r['policy_bytes'])} | "
                      f"{_f(1e3 * r['step_time_mean_s'], '.3f')} | {_f(1e3 * r['step_time_max_s'], '.3f')} |")
     ok = summary[summary["feasible"] & (summary["strategy"] != "dp_optimum")]
     if not ok.empty:
