@@ -581,28 +581,35 @@ def _increasing(v: list[float]) -> list[float]:
 
 class MarkovConfig(_Strict):
     """The disturbance's Markov chain of the stochastic DP (thesis 4.2, eq. 4.9): its state is
-    the bin of (speed, demand power); transitions counted over the training cycles' steps."""
+    the bin of (speed, demand power), transitions counted over the training cycles' steps. A key
+    left null takes ``hevdp.realtime.markov.MarkovSpec``'s default (docs/realtime.md)."""
 
-    speed_edges_kmh: list[float] = Field(default_factory=lambda: [2.0, 15.0, 30.0, 45.0],
-                                         description="inner edges of the speed bins, km/h (below the first: standstill)")
-    demand_edges_kW: list[float] = Field(default_factory=lambda: [-100.0, -50.0, -20.0, 0.0, 20.0, 50.0, 100.0, 150.0],
-                                         description="inner edges of the demand-power bins (source + battery), kW")
-    smoothing: float = Field(1e-3, ge=0, le=1e3, description="pseudo-count added to every transition of a visited "
-                                                             "state's row (unseen transitions), -")
+    speed_edges_mps: list[float] | None = Field(None, description="inner edges of the speed bins, m/s")
+    demand_edges_kW: list[float] | None = Field(None, description="inner edges of the demand-power bins "
+                                                                  "(source + battery), kW")
+    smoothing: float | None = Field(None, ge=0, le=1e6, description="pseudo-counts per row spread over unseen "
+                                                                     "transitions to the same or a neighbouring speed bin")
 
-    @field_validator("speed_edges_kmh", "demand_edges_kW")
+    @field_validator("speed_edges_mps", "demand_edges_kW")
     @classmethod
     def _edges(cls, v):
-        return _increasing(v)
+        return None if v is None else _increasing(v)
 
 
 class SdpConfig(_Strict):
-    """Value iteration of the stochastic DP (eq. 4.11)."""
+    """Value iteration of the stochastic DP (eq. 4.11). A key left null takes
+    ``hevdp.realtime.sdp.SdpOptions``'s default (docs/realtime.md)."""
 
-    gamma: float = Field(0.995, gt=0, le=1, description="discount factor gamma of eq. 4.11, in (0, 1]")
-    tol: float = Field(1e-6, gt=0, le=1, description="sup-norm change of the value function that ends value iteration, L")
-    max_iter: int = Field(20000, ge=1, le=1000000, description="value-iteration sweeps at most")
-    soc_step: float = Field(5e-3, gt=0, le=0.1, description="SOC grid spacing of the policy, -")
+    gamma: float | None = Field(None, gt=0, le=1, description="discount factor gamma of eq. 4.11, in (0, 1]")
+    tol: float | None = Field(None, gt=0, le=1, description="sup-norm change of the cost-to-go that ends value "
+                                                            "iteration, L")
+    max_iter: int | None = Field(None, ge=1, le=1000000, description="value-iteration sweeps at most")
+    soc_nodes: int | None = Field(None, ge=3, le=10000, description="nodes of the policy's uniform SOC grid")
+    current_stride: int | None = Field(None, ge=1, le=1000, description="every n-th current of the case's grid is "
+                                                                        "a control of the value iteration")
+    terminal_s: float | None = Field(None, gt=0, le=100, description="shortest path: equivalence factor of the "
+                                                                     "charge-balance cost at key-off (null: the mean "
+                                                                     "DP price s(0) of the training cycles)")
 
 
 class MpcConfig(_Strict):
@@ -669,7 +676,8 @@ class RealtimeConfig(_Strict):
                                                              "cycle.name; fixed: required, none of cycle.name)")
     markov: MarkovConfig = MarkovConfig()
     sdp: SdpConfig = SdpConfig()
-    shortest_path: SdpConfig = SdpConfig(gamma=1.0)
+    shortest_path: SdpConfig = Field(SdpConfig(gamma=1.0), description="the shortest-path SDP (key-off "
+                                                                        "ends every trip: gamma 1 allowed)")
     mpc: MpcConfig = MpcConfig()
     rules: RulesConfig = RulesConfig()
     ecms: EcmsConfig = EcmsConfig()

@@ -24,12 +24,10 @@ def policy_heatmaps(soc: np.ndarray, demand_kW: np.ndarray, current_A: np.ndarra
     fig, axes = style.subplots(1, n, figsize=style.size("page", height=2.4), sharey=True, squeeze=False)
     finite = current_A[np.isfinite(current_A)]
     lim = float(np.max(np.abs(finite))) if finite.size else 1.0
-    x = np.arange(demand_kW.size)
     mesh = None
     for q, ax in enumerate(axes.flat):
-        mesh = ax.pcolormesh(x, soc, np.ma.masked_invalid(current_A[q]), cmap="RdBu_r", vmin=-lim, vmax=lim,
+        mesh = ax.pcolormesh(demand_kW, soc, np.ma.masked_invalid(current_A[q]), cmap="RdBu_r", vmin=-lim, vmax=lim,
                              shading="nearest")
-        ax.set_xticks(x, [f"{v:.0f}" for v in demand_kW], rotation=90, fontsize=6)
         ax.set_title(speed_labels[q], loc="left", fontsize=7)
         ax.set_xlabel("demand power (kW, bin centre)")
         ax.grid(False)

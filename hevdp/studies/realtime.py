@@ -79,6 +79,8 @@ class Trained:
         self._optima = None
         self._chain = None
         self.sdp: dict[str, object] = {}     # variant -> SdpPolicy
+        self._sdp_s: dict[str, float] = {}
+        self.chain_s = 0.0
 
     def s0(self) -> tuple[float, float]:
         """(s_0, seconds): the mean of the training cycles' constant-s ECMS optima (SOC_N = SOC_0)."""
@@ -96,35 +98,58 @@ class Trained:
     def optima(self) -> tuple[list[Optimum], float]:
         """The training cycles' DP optima and the seconds they took to solve (also when cached)."""
         if self._optima is None:
-            opts = [Optimum(c, cache=self.cache, price=False) for c in self.cases]
+            opts = [Optimum(c, cache=self.cache) for c in self.cases]
             self._optima = (opts, float(sum(o.runtime_s for o in opts)))
         return self._optima
 
     def chain(self):
+        """The Markov chain of the training cycles (``chain_s``: the seconds its fit took)."""
         if self._chain is None:
             from ..realtime.markov import MarkovChain
+            t0 = time.perf_counter()
             self._chain = MarkovChain.fit(self.cases, markov_spec(self.sc))
+            self.chain_s = time.perf_counter() - t0
         return self._chain
 
     def sdp_policy(self, variant: str):
+        """(the SDP policy of ``variant``, seconds to train it: the chain's fit, the value
+        iteration and, for a shortest path priced by the DP, the training cycles' optima)."""
         if variant not in self.sdp:
             from ..realtime.sdp import train_sdp
-            self.sdp[variant] = train_sdp(self.cases, markov_spec(self.sc), sdp_options(self.sc, variant))
-        return self.sdp[variant]
+            options = sdp_options(self.sc, variant)
+            chain = self.chain()
+            optima, dp_s = (self.optima() if variant == "shortest_path" and options.terminal_s is None
+                            else (None, 0.0))
+            p = train_sdp(self.cases, options=options, chain=chain, optima=optima)
+            self.sdp[variant] = p
+            self._sdp_s[variant] = self.chain_s + float(p.training_s) + dp_s
+        return self.sdp[variant], self._sdp_s[variant]
 
 
 def markov_spec(sc: Scenario):
+    """The chain's bins of ``study.realtime.markov`` (keys left null: ``MarkovSpec``'s defaults)."""
     from ..realtime.markov import MarkovSpec
     m = sc.study.realtime.markov
-    return MarkovSpec(speed_edges_mps=tuple(v / 3.6 for v in m.speed_edges_kmh),
-                      demand_edges_W=tuple(v * 1e3 for v in m.demand_edges_kW), smoothing=m.smoothing)
+    kw = {"key": "study.realtime.markov"}
+    if m.speed_edges_mps is not None:
+        kw["speed_edges_mps"] = tuple(m.speed_edges_mps)
+    if m.demand_edges_kW is not None:
+        kw["demand_edges_W"] = tuple(v * 1e3 for v in m.demand_edges_kW)
+    if m.smoothing is not None:
+        kw["smoothing"] = m.smoothing
+    return MarkovSpec(**kw)
+
+
+SDP_VARIANTS = {"discounted": "sdp", "shortest_path": "shortest_path"}   # variant -> its block of study.realtime
 
 
 def sdp_options(sc: Scenario, variant: str):
+    """``SdpOptions`` of ``study.realtime.sdp`` or ``.shortest_path`` (keys left null: its defaults)."""
     from ..realtime.sdp import SdpOptions
-    cfg = sc.study.realtime
-    o = cfg.sdp if variant == "discounted" else cfg.shortest_path
-    return SdpOptions(variant=variant, gamma=o.gamma, tol=o.tol, max_iter=o.max_iter, soc_step=o.soc_step)
+    block = SDP_VARIANTS[variant]
+    o = getattr(sc.study.realtime, block)
+    kw = {k: v for k, v in o.model_dump().items() if v is not None}
+    return SdpOptions(variant=variant, key=f"study.realtime.{block}", **kw)
 
 
 # --------------------------------------------------------------------------- strategies
@@ -134,8 +159,8 @@ def _strategies(sc: Scenario, tr: Trained):
     out = []
 
     def sdp(variant):
-        p = tr.sdp_policy(variant)
-        return p.controller(), float(p.training_s), int(p.nbytes)
+        p, secs = tr.sdp_policy(variant)
+        return p.controller(), secs, int(p.nbytes)
 
     def rules():
         from ..realtime.rules import fit_rules
@@ -158,7 +183,7 @@ def _strategies(sc: Scenario, tr: Trained):
         t0 = time.perf_counter()
         kw = {}
         if m.terminal == "sdp":
-            kw["terminal"] = tr.sdp_policy("discounted").cost_to_go
+            kw["terminal"] = tr.sdp_policy("discounted")[0].cost_to_go
         else:
             kw["s"] = tr.s0()[0]
         if forecast == "markov":
@@ -204,7 +229,7 @@ def realtime_case(sc: Scenario, base_dir: Path, pool: list[str], split: str, cac
     tcases = [case_of(sc, arch, bus, case_cycle(bus, t, sc.cycle.dt_s, sc.cycle.repetitions)) for t in train]
     assert not any(c.name == cc.name for c in tcases), "the test cycle is in its own training set"
     tr = Trained(sc, tcases, cache)
-    opt = Optimum(case, cache=cache, price=False)
+    opt = Optimum(case, cache=cache)   # with the DP price s(0): the linear correction where the DP one fails
     progress(f"{cc.name}: DP optimum {opt.fuel_L:.4f} l")
     names = ",".join(tr.names)
     base = {"architecture": arch.name, "cycle": cc.name}
@@ -268,9 +293,17 @@ def run_realtime(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs
     cfg = sc.study.realtime
     if sc.study.soc_final is None:
         raise ConfigError(f"{ls.path}: study.soc_final: the realtime study needs a final SOC (the optimum's target)")
+    where = f"{ls.path}: "
+    try:                                          # bad options: exit 2 before anything is solved
+        markov_spec(sc)
+        for variant in SDP_VARIANTS:
+            if ("sdp" if variant == "discounted" else "sdp_shortest_path") in cfg.strategies:
+                sdp_options(sc, variant)
+    except ConfigError as exc:
+        raise ConfigError(where + str(exc)) from None
     pool = _pool(ls, warn)
     for test in resolve_cycles(sc, only, warn):
-        training_set(test, pool, cfg.split, f"{ls.path}: ")
+        training_set(test, pool, cfg.split, where)
     if cfg.train_cycles is None:   # the pool in each case's scenario: its fingerprint covers what it trains on
         ls = LoadedScenario(sc.model_copy(update={"study": sc.study.model_copy(update={
             "realtime": cfg.model_copy(update={"train_cycles": list(pool)})})}), ls.path, ls.base_dir)
@@ -301,9 +334,48 @@ def _traces(cases: list[Case], summary: pd.DataFrame, out: Path) -> dict[str, pd
     return traces
 
 
-def _policy_maps(summary: pd.DataFrame, out: Path) -> dict[str, dict]:
-    """Per held-out cycle with a stored discounted SDP policy: the heat maps' arrays."""
-    return {}
+def _policy_maps(summary: pd.DataFrame, out: Path, n_speeds: int = 3) -> dict[str, dict]:
+    """Per held-out cycle with a stored discounted SDP policy: the heat maps' arrays
+    (``plots.realtime.policy_heatmaps``) at the ``n_speeds`` most visited moving speed bins,
+    over the demand bins the training visited."""
+    from ..realtime.sdp import SdpPolicy
+
+    maps = {}
+    for cycle in dict.fromkeys(summary["cycle"]):
+        f = out / POLICY_DIR / str(cycle) / "sdp_discounted.npz"
+        if not f.is_file():
+            continue
+        p = SdpPolicy.load(f)
+        spec = p.chain.spec
+        sb, db = np.divmod(p.chain.cells, spec.n_demand)
+        visits = np.bincount(sb, weights=p.chain.visits, minlength=spec.n_speed)
+        moving = [b for b in np.argsort(-visits) if b > 0 and visits[b] > 0] or [int(np.argmax(visits))]
+        speeds = sorted(moving[:n_speeds])
+        dlo, dhi = int(db.min()), int(db.max())
+        grid = np.full((len(speeds), p.soc_grid.size, dhi - dlo + 1), np.nan)
+        for m in range(p.chain.n_states):
+            if sb[m] in speeds:
+                j = p.policy[m]
+                grid[speeds.index(sb[m]), :, db[m] - dlo] = np.where(j >= 0, p.controls_A[np.maximum(j, 0)], np.nan)
+        maps[str(cycle)] = {"soc": p.soc_grid, "demand_kW": _centres(spec.demand_edges_W)[dlo:dhi + 1] / 1e3,
+                            "current_A": grid, "speed_labels": [_speed_label(spec.speed_edges_mps, b) for b in speeds]}
+    return maps
+
+
+def _centres(edges) -> np.ndarray:
+    """Centres of the bins of inner ``edges`` (the open outer bins: half a mean width outside)."""
+    e = np.asarray(edges, dtype=float)
+    w = float(np.mean(np.diff(e))) if e.size > 1 else 1.0
+    return np.concatenate([[e[0] - w / 2], (e[:-1] + e[1:]) / 2 if e.size > 1 else [], [e[-1] + w / 2]])
+
+
+def _speed_label(edges, b: int) -> str:
+    e = [v * 3.6 for v in edges]
+    if b == 0:
+        return f"v < {e[0]:.0f} km/h"
+    if b == len(e):
+        return f"v >= {e[-1]:.0f} km/h"
+    return f"{e[b - 1]:.0f} <= v < {e[b]:.0f} km/h"
 
 
 # --------------------------------------------------------------------------- tables
