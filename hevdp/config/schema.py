@@ -614,15 +614,21 @@ class SdpConfig(_Strict):
 
 class MpcConfig(_Strict):
     """DP over a receding horizon (thesis 3.3.2): at each step a DP over the next H s of a
-    forecast demand, the first control applied."""
+    forecast demand, the first control applied. A key left null takes
+    ``hevdp.realtime.mpc.MpcController``'s default (docs/realtime.md)."""
 
     horizons_s: list[float] = Field(default_factory=lambda: [10.0, 30.0, 60.0], description="horizons H, s")
-    forecast: Literal["constant_speed", "markov"] = Field(
+    forecast: Literal["constant_speed"] = Field(
         "constant_speed", description="the causal forecast of mpc_forecast (mpc_preview: the cycle itself)")
     terminal: Literal["equivalence", "sdp"] = Field(
-        "equivalence", description="terminal cost at the horizon's end: the training cycles' equivalence factor "
-                                   "times the battery energy, or the SDP's cost-to-go")
-    soc_step: float = Field(2e-3, gt=0, le=0.1, description="SOC grid spacing of each horizon's DP, -")
+        "equivalence", description="terminal cost at the horizon's end: A-ECMS's s_0 (from the training cycles) "
+                                   "times the battery energy used, or the discounted SDP's cost-to-go")
+    soc_step: float | None = Field(None, gt=0, le=0.1, description="SOC grid spacing of each horizon's DP, - "
+                                                                   "(null: solver.soc_step)")
+    soc_window: float | None = Field(None, gt=0, le=1, description="half-width of the horizon's SOC grid around "
+                                                                   "the present SOC, -")
+    current_stride: int | None = Field(None, ge=1, le=1000, description="every n-th current of the grid is a "
+                                                                        "control of the horizon's DP")
 
     @field_validator("horizons_s")
     @classmethod
@@ -633,19 +639,12 @@ class MpcConfig(_Strict):
 
 
 class RulesConfig(_Strict):
-    """A look-up table current(SOC, v, P_DEM) of the DP optima of the training cycles (3.3.3)."""
+    """A look-up table current(SOC, v, P_DEM) of the DP optima of the training cycles (3.3.3).
+    A key left null takes ``hevdp.realtime.rules.fit_rules``' default (docs/realtime.md)."""
 
-    soc_edges: list[float] = Field(default_factory=lambda: [0.8, 0.83, 0.85, 0.87, 0.9],
-                                   description="inner edges of the SOC bins, -")
-    speed_edges_kmh: list[float] = Field(default_factory=lambda: [2.0, 15.0, 30.0, 45.0],
-                                         description="inner edges of the speed bins, km/h")
-    demand_edges_kW: list[float] = Field(default_factory=lambda: [-100.0, -50.0, -20.0, 0.0, 20.0, 50.0, 100.0, 150.0],
-                                         description="inner edges of the demand-power bins, kW")
-
-    @field_validator("soc_edges", "speed_edges_kmh", "demand_edges_kW")
-    @classmethod
-    def _edges(cls, v):
-        return _increasing(v)
+    soc_step: float | None = Field(None, gt=0, le=1, description="SOC bin width, -")
+    speed_step_mps: float | None = Field(None, gt=0, le=50, description="speed bin width, m/s")
+    demand_step_kW: float | None = Field(None, gt=0, le=1e3, description="demand-power bin width, kW")
 
 
 class RealtimeAecmsConfig(_Strict):

@@ -153,7 +153,7 @@ def sdp_options(sc: Scenario, variant: str):
 
 
 # --------------------------------------------------------------------------- strategies
-def _strategies(sc: Scenario, tr: Trained):
+def _strategies(sc: Scenario, tr: Trained, case: CausalCase):
     """(label, horizon_s, make) per strategy: ``make()`` -> (controller, training_s, policy_bytes)."""
     cfg = sc.study.realtime
     out = []
@@ -165,12 +165,12 @@ def _strategies(sc: Scenario, tr: Trained):
     def rules():
         from ..realtime.rules import fit_rules
         r = cfg.rules
+        kw = {k: v for k, v in (("soc_step", r.soc_step), ("speed_step_mps", r.speed_step_mps),
+                                ("demand_step_W", None if r.demand_step_kW is None else r.demand_step_kW * 1e3))
+              if v is not None}
         opts, dp_s = tr.optima()
-        t0 = time.perf_counter()
-        table = fit_rules(tr.cases, optima=opts, soc_edges=tuple(r.soc_edges),
-                          speed_edges_mps=tuple(v / 3.6 for v in r.speed_edges_kmh),
-                          demand_edges_W=tuple(v * 1e3 for v in r.demand_edges_kW))
-        return table.controller(), dp_s + time.perf_counter() - t0, int(table.nbytes)
+        table = fit_rules(tr.cases, optima=opts, where="study.realtime.rules.", **kw)
+        return table.controller(), dp_s + float(table.training_s), int(table.nbytes)
 
     def aecms():
         a = cfg.aecms
@@ -180,16 +180,16 @@ def _strategies(sc: Scenario, tr: Trained):
     def mpc(forecast, horizon):
         from ..realtime.mpc import MpcController
         m = cfg.mpc
-        t0 = time.perf_counter()
-        kw = {}
+        kw = {k: v for k, v in (("soc_step", m.soc_step), ("soc_window", m.soc_window),
+                                ("current_stride", m.current_stride)) if v is not None}
         if m.terminal == "sdp":
-            kw["terminal"] = tr.sdp_policy("discounted")[0].cost_to_go
+            p, secs = tr.sdp_policy("discounted")
+            kw["terminal"], nbytes = partial(_sdp_terminal, p), int(p.nbytes)
         else:
-            kw["s"] = tr.s0()[0]
-        if forecast == "markov":
-            kw["chain"] = tr.chain()
-        c = MpcController(horizon, forecast=forecast, soc_step=m.soc_step, **kw)
-        return c, time.perf_counter() - t0, 0
+            (s0, secs), nbytes = tr.s0(), 8
+            kw["equivalence_factor"] = s0
+        c = MpcController(horizon, forecast=forecast, where="study.realtime.mpc.", **kw).bind(case)
+        return c, secs, nbytes
 
     for name in cfg.strategies:
         if name == "sdp":
@@ -207,12 +207,19 @@ def _strategies(sc: Scenario, tr: Trained):
     return out
 
 
+def _sdp_terminal(policy, soc_nodes, obs):
+    """The discounted SDP's cost-to-go J(x, m) at the horizon's SOC nodes, m the present Markov
+    state (MPC's terminal cost, l)."""
+    return np.interp(soc_nodes, policy.soc_grid, policy.J[policy.chain.state_at(obs)])
+
+
 def _step_times(controller, sim, n: int) -> tuple[float, float]:
     """(mean, max) compute time per step, s: the controller's own record where it keeps one
     (``step_times_s``), else the run's wall time over its steps (max = mean)."""
     rec = getattr(controller, "step_times_s", None)
-    if rec is not None and len(rec):
-        a = np.asarray(rec, dtype=float)
+    a = np.asarray(rec if rec is not None else [], dtype=float)
+    a = a[np.isfinite(a)]
+    if a.size:
         return float(a.mean()), float(a.max())
     m = sim.runtime_s / max(n, 1)
     return m, m
@@ -239,7 +246,7 @@ def realtime_case(sc: Scenario, base_dir: Path, pool: list[str], split: str, cac
                     "train_cycles": "", "feasible": True, "reason": "", "causal": False,
                     "correction_method": "", "runtime_s": opt.runtime_s}]
     traj = case.trajectory(opt.signals)
-    for label, horizon, make in _strategies(sc, tr):
+    for label, horizon, make in _strategies(sc, tr, case):
         head = base | {"strategy": label, "horizon_s": horizon, "train_cycles": names,
                        "causal": not label.startswith("mpc_preview")}
         try:
