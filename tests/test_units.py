@@ -19,7 +19,10 @@ ROOT = Path(__file__).resolve().parents[1]
 COARSE = {"solver.soc_step": 0.01, "solver.current_step_A": 10, "solver.iterations": 1, "sweep": {}}
 # a bundled scenario of every study kind (and architecture of the reference study)
 SCENARIOS = ["reference", "parallel_reference", "fuelcell_reference", "periodic", "cost_optimal", "sizing_sources",
-             "thermal", "start_stop", "sizing_motors", "causal", "architectures"]
+             "thermal", "start_stop", "sizing_motors", "causal", "realtime", "architectures"]
+# what a scenario needs beyond the one short cycle: the realtime study trains on other cycles
+EXTRA = {"realtime": {"study.realtime.split": "fixed", "study.realtime.train_cycles": ["manhattan"],
+                      "study.realtime.mpc.horizons_s": [10]}}
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +50,8 @@ def test_every_column_of_every_study_has_a_unit(bs60, tmp_path):
     missing = {}
     for name in SCENARIOS:
         out = tmp_path / name
-        res = hevdp.run(hevdp.load_scenario(name, {"cycle.name": str(bs60), **COARSE}), out, jobs=1)
+        res = hevdp.run(hevdp.load_scenario(name, {"cycle.name": str(bs60), **COARSE, **EXTRA.get(name, {})}), out,
+                        jobs=1)
         for table, df in {"summary": res.summary, **res.tables}.items():
             file = out / f"{table}.parquet"
             meta = read_metadata(file)["units"]
