@@ -73,6 +73,7 @@ class SdpOptions:
     current_stride: int = 1
     terminal_s: float | None = None
     infeasible_cost_L: float = 10.0
+    extrapolate: bool = True
     key: str = field(default="sdp", compare=False)
 
     def __post_init__(self):
@@ -143,7 +144,9 @@ def expectation(indptr, indices, probs, V, cont, stop, phi, pad, out):
 def bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, V, pol):
     """One sweep of eq. 4.11: V[m, i] = min_j L[m, j, i] + EV[m, x_i + dSOC_j] (EV from
     ``expectation``, interpolated linearly: grid offset off[j] and weight wt[j] of the shift),
-    pol[m, i] the minimising j; ``none_cost`` and -1 where no j is admissible. L (n_m, n_u,
+    pol[m, i] the minimising j; where no j is admissible -1 and ``none_cost`` + EV[m, x_i] (a
+    penalty step that leaves the SOC unchanged: J stays affine in EV, so a constant added to J
+    comes out times gamma, as McQueen-Porteus's bounds need). L (n_m, n_u,
     n_x): +inf marks inadmissible currents; jlo, jhi: per m the range of j worth trying."""
     n_m, n_u, n_x = L.shape
     best = np.empty(n_x)
@@ -159,12 +162,12 @@ def bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, V, pol):
             for i in range(n_x):
                 e0 = e[o + i]
                 v = Lj[i] + e0 + w * (e[o + i + 1] - e0)
-                if v < best[i]:
-                    best[i] = v
-                    arg[i] = j
+                b = best[i]
+                arg[i] = j if v < b else arg[i]   # branch-free: the loop vectorises
+                best[i] = min(v, b)
         for i in range(n_x):
-            if arg[i] < 0:
-                V[m, i] = none_cost
+            if arg[i] < 0:   # a penalty step that leaves the SOC where it is
+                V[m, i] = none_cost + e[pad + i]
             else:
                 V[m, i] = best[i]
             pol[m, i] = arg[i]
@@ -237,10 +240,16 @@ def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions,
     EV = np.empty((n_m, n_x + 2 * pad))
     args = (chain.indptr, chain.indices, chain.probs)
     change, it, none_cost = np.inf, 0, float(options.infeasible_cost_L)
+    extrapolate = options.extrapolate and options.variant == "discounted"
     while it < options.max_iter:
         expectation(*args, J, cont, stop, phi, pad, EV)
         bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, Jn, pol)
-        change = float(np.max(np.abs(Jn - J)))
+        d = Jn - J
+        change = float(np.max(np.abs(d)))
+        if extrapolate and change >= options.tol:
+            # McQueen-Porteus: J* lies within J_n+1 + gamma / (1 - gamma) [min d, max d]; the
+            # middle of the bounds removes the slow constant mode (the policy does not change)
+            Jn += g / (1.0 - g) * 0.5 * (float(d.min()) + float(d.max()))
         J, Jn = Jn, J
         it += 1
         if change < options.tol:
