@@ -24,6 +24,9 @@ Cases (Braunschweig, reference scenario configs/reference.yaml, SOC 0.85 -> 0.85
   general  the reference problem as a step function (benchmarks/bus_step.py) on the general
            kernel vs the shift engine, one full-grid pass dSOC 1e-3, dI 0.5 A: times, rates,
            fuel difference
+  sdp      stochastic DP (hevdp.realtime.sdp) trained on Braunschweig + Manhattan
+           (configs/causal.yaml's current grid, -120..480 A in 0.5 A; 101 SOC nodes; the default
+           Markov bins): stage-cost table and value iteration to the sup-norm tol  target <= 60 s
   compile  cold compile (an empty kernel cache of its own) of the docs/extending.md model on
            the compiled engine, and of the layered engine for a small two-state model
            (tests/toymodels2.py, the route a state-dependent model had before the general
@@ -74,7 +77,8 @@ CYCLE = "braunschweig"
 SOC0 = SOC_F = 0.85
 SOFT_WEIGHT = 1e4  # l per SOC^2: a final-SOC error of 1e-3 costs 0.01 l
 
-CASES = ("idp", "finest", "startup", "numpy", "family", "thermal", "thermal_const", "startstop", "general", "compile")
+CASES = ("idp", "finest", "startup", "numpy", "family", "thermal", "thermal_const", "startstop", "general", "sdp",
+         "compile")
 SLOW = ("finest",)
 LOADED = ("idp", "finest", "family", "thermal", "thermal_const", "startstop")   # timed cases run under load
 LOAD_TARGETS = {1: 2.5, 2: 4.0}   # slowdown against idle beside n CPU-bound processes (2 cores)
@@ -82,7 +86,9 @@ IDLE_NOISE = 1.05                 # adaptive idle may be this much above fixed i
 TARGETS = {"idp": "<= 10 s", "finest": "<= 600 s, < 4 GB", "startup": "< 2 s", "numpy": "-",
            "family": "< one by one, identical",
            "thermal": "<= 60 s", "thermal_const": "<= 60 s", "startstop": "<= 60 s", "general": "same optimum",
-           "compile": "<= 60 s"}
+           "sdp": "<= 60 s", "compile": "<= 60 s"}
+SDP_TRAIN = ("braunschweig", "manhattan")
+SDP_OPTIONS = {"soc_min": 0.7, "soc_max": 0.95, "soc_nodes": 101}   # the full current grid (1201 currents)
 
 
 # --------------------------------------------------------------------------- problem building
@@ -544,6 +550,39 @@ def worker_compile(args) -> dict:
     return out
 
 
+def worker_sdp(args) -> dict:
+    """SDP training on the causal scenario's grid: the stage-cost table and value iteration
+    (kernels loaded first on a tiny problem, outside the timing)."""
+    import numpy as np
+
+    from hevdp.causal.case import make_case
+    from hevdp.config.loader import load_scenario
+    from hevdp.realtime import sdp
+
+    ls = load_scenario(str(ROOT / "configs" / "causal.yaml"))
+    cases = [make_case(ls.scenario, ls.base_dir, c) for c in SDP_TRAIN]
+    t = time.perf_counter()
+    V, pol, EV = np.zeros((1, 3)), np.zeros((1, 3), dtype=np.int64), np.zeros((1, 7))
+    zero = np.zeros(1, dtype=np.int64)
+    sdp.expectation(np.array([0, 1], dtype=np.int64), zero, np.ones(1), V, np.ones(1), np.zeros(1), np.zeros(3), 2, EV)
+    sdp.bellman(np.zeros((1, 1, 3)), EV, zero, np.zeros(1), zero, zero, 2, 1.0, V, pol)
+    warm = time.perf_counter() - t
+    opts = sdp.SdpOptions(**SDP_OPTIONS)
+    calib = [calibrate()]
+    st = steal_s()
+    load = os.getloadavg()
+    t = time.perf_counter()
+    p = sdp.train_sdp(cases, options=opts)
+    wall = time.perf_counter() - t
+    calib.append(calibrate())
+    return {"wall_s": wall, "iteration_s": p.iteration_s, "table_s": p.training_s - p.iteration_s,
+            "iterations": p.iterations, "per_sweep_ms": 1e3 * p.iteration_s / p.iterations,
+            "n_states": p.n_states, "n_soc": int(p.soc_grid.size), "n_controls": int(p.controls_A.size),
+            "converged": p.converged, "change": p.change, "options": {k: v for k, v in SDP_OPTIONS.items()},
+            "steal_s": [steal_s() - st], "calibration_s": calib, "warmup_s": warm, "load_before": load,
+            "load_after": os.getloadavg(), "fuel_l": float("nan"), "peak_rss_MB": peak_rss_MB()}
+
+
 WORKERS = {
     "thermal": lambda a: worker_study(a, "configs/thermal.yaml", [
         "sweep.study.thermal.resistance_model=[temperature]", "sweep.study.thermal.cop=[2]"]),
@@ -558,6 +597,7 @@ WORKERS = {
     "startup": worker_startup,
     "codegen": worker_codegen,
     "general": worker_general,
+    "sdp": worker_sdp,
     "compile": worker_compile,
 }
 
@@ -702,6 +742,12 @@ def table(results: dict) -> str:
                          f"{g['transitions']:.3g}", fmt_rate(g["transitions_per_s"]), f"{r['peak_rss_MB']:.0f}",
                          TARGETS["general"] if key == "general" else "-",
                          ok(abs(r["fuel_diff_rel"]) < 1e-9) if key == "general" else "-"))
+    if "sdp" in results:
+        r = results["sdp"]
+        rows.append((f"sdp: {r['n_states']} Markov states x {r['n_soc']} SOC x {r['n_controls']} currents, "
+                     f"{r['iterations']} sweeps ({r['per_sweep_ms']:.1f} ms each), table {r['table_s']:.1f} s",
+                     f"{r['wall_s']:.1f}", "-", "-", f"{r['peak_rss_MB']:.0f}", TARGETS["sdp"],
+                     ok(r["wall_s"] <= 60 and r["converged"])))
     if "compile" in results:
         r = results["compile"]
         for key, label in (("extending_model", "cold compile + solve, extending.md model (general kernel)"),

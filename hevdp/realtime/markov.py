@@ -16,7 +16,9 @@ are counted.
 * **Representative** of a state: the training step whose (speed, demand) is nearest to the mean
   of the state's steps (in units of the bin widths): its stage (exogenous inputs, per-stage
   tables) gives the state's stage costs (``sdp``). An actual step, not a mean, so that every
-  model's per-stage data (e.g. the parallel bus's gear tables) stays consistent.
+  model's per-stage data (e.g. the parallel bus's gear tables) stays consistent. The **peak**
+  of a state: its training step of the largest demand (``sdp``: a SOC from which the peak
+  cannot be served is no place to be in that state).
 * **An unseen cell at run time** (a step of a test cycle in a cell no training step visited):
   ``state_of`` maps it to the nearest state, in bin indices (speed bins counted
   ``SPEED_WEIGHT`` times a demand bin; ties to the lower state); ``seen`` tells which.
@@ -98,6 +100,7 @@ class MarkovChain:
     p_end (n,): key-off probability after a step in each state;
     visits (n,): training steps in each state; rep_case, rep_step (n,): the representative
     training step (index into the training cases, step); rep_speed_mps, rep_demand_W (n,);
+    peak_case, peak_step (n,): the state's training step of the largest demand;
     nearest: state of every cell (the nearest visited for unseen ones), empty for a cyclic
     chain; spec: the bins (None for a cyclic chain)."""
 
@@ -111,6 +114,8 @@ class MarkovChain:
     rep_step: np.ndarray
     rep_speed_mps: np.ndarray
     rep_demand_W: np.ndarray
+    peak_case: np.ndarray
+    peak_step: np.ndarray
     nearest: np.ndarray
     spec: MarkovSpec | None
 
@@ -197,14 +202,17 @@ class MarkovChain:
         step_all = np.concatenate([np.arange(len(s)) for s in speeds])
         s_all = np.concatenate(st)
         rep = np.empty(n, dtype=np.int64)
+        peak = np.empty(n, dtype=np.int64)
         for m in range(n):
             idx = np.flatnonzero(s_all == m)
             dist = ((v_all[idx] - v_all[idx].mean()) / wv) ** 2 + ((d_all[idx] - d_all[idx].mean()) / wd) ** 2
             rep[m] = idx[int(np.argmin(dist))]
+            peak[m] = idx[int(np.argmax(d_all[idx]))]
         nearest = _nearest(cells, spec)
         return cls(cells=cells.astype(np.int64), indptr=indptr, indices=indices, probs=probs, p_end=ends / visits,
                    visits=visits, rep_case=case_all[rep].astype(np.int64), rep_step=step_all[rep].astype(np.int64),
-                   rep_speed_mps=v_all[rep], rep_demand_W=d_all[rep], nearest=nearest, spec=spec)
+                   rep_speed_mps=v_all[rep], rep_demand_W=d_all[rep], peak_case=case_all[peak].astype(np.int64),
+                   peak_step=step_all[peak].astype(np.int64), nearest=nearest, spec=spec)
 
     @classmethod
     def cyclic(cls, case, repeat: bool = True) -> "MarkovChain":
@@ -221,6 +229,7 @@ class MarkovChain:
                    rep_case=np.zeros(N, dtype=np.int64), rep_step=np.arange(N, dtype=np.int64),
                    rep_speed_mps=np.asarray(case.speed_mps, dtype=float)[:N].copy(),
                    rep_demand_W=np.asarray(case.demand_W, dtype=float)[:N].copy(),
+                   peak_case=np.zeros(N, dtype=np.int64), peak_step=np.arange(N, dtype=np.int64),
                    nearest=np.zeros(0, dtype=np.int64), spec=None)
 
 

@@ -24,8 +24,15 @@ with gamma = 1 allowed (key-off ends every trip).
   numba, CSR transition matrix) and the minimisation over the currents (``bellman``, numba);
   stops when the sup-norm change of J is below ``tol`` (l). The policy is the minimiser of the
   last sweep: stationary (one current per SOC node and Markov state).
-* A node from which no current is admissible costs ``infeasible_cost_L`` (finite, so that the
-  expectation stays finite; the real run's nearest admissible current is then the simulator's).
+* A node from which the state's peak step (its largest training demand) cannot be served is
+  inadmissible in that state (``peak_feasible``): the policy keeps the SOC where every demand
+  the state has seen can be met.
+* A node from which no current is admissible is a penalty step: ``infeasible_cost_L`` and the
+  SOC unchanged (finite, so that the expectation stays finite; affine in J, so that the
+  extrapolation below holds).
+* Extrapolation (``extrapolate``): each sweep adds the sum of the slowest mode's future
+  changes (discounted: McQueen-Porteus's bounds; shortest path: the Perron mode of the chain,
+  ``_slow_mode``): the same fixed point in fewer sweeps.
 
 The controller (``SdpPolicy.controller``) uses the cost-to-go: at each step it takes the
 admissible current minimising the step's exact stage cost (the observation's) plus the
@@ -74,6 +81,7 @@ class SdpOptions:
     terminal_s: float | None = None
     infeasible_cost_L: float = 10.0
     extrapolate: bool = True
+    peak_feasible: bool = True
     key: str = field(default="sdp", compare=False)
 
     def __post_init__(self):
@@ -174,10 +182,12 @@ def bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, V, pol):
 
 
 # --------------------------------------------------------------------------- training
-def stage_cost_table(cases, chain: MarkovChain, soc_grid: np.ndarray, stride: int) -> np.ndarray:
+def stage_cost_table(cases, chain: MarkovChain, soc_grid: np.ndarray, stride: int, peak: bool = True) -> np.ndarray:
     """L[m, j, i]: the stage cost (l) of current j (every ``stride``-th of the case grid) from
     SOC node i at the representative step of state m (the stage kernel of its training case's
-    problem; +inf where inadmissible or the next SOC leaves the grid's window)."""
+    problem; +inf where inadmissible or the next SOC leaves the grid's window). ``peak``: also
+    +inf for every current at a node from which the state's peak step (its largest demand) has
+    no admissible current."""
     lo, hi = float(soc_grid[0]), float(soc_grid[-1])
     prepared = []
     for c in cases:
@@ -194,6 +204,13 @@ def stage_cost_table(cases, chain: MarkovChain, soc_grid: np.ndarray, stride: in
         for i, x in enumerate(soc_grid):
             fn(k, float(x), lo, hi, S, U, W[k], P, T, nf, 0, nu - 1, out)
             L[m, :, i] = out
+        if peak and (chain.peak_case[m], chain.peak_step[m]) != (chain.rep_case[m], chain.rep_step[m]):
+            fn, S, U, W, P, T, nf = prepared[int(chain.peak_case[m])]
+            k = int(chain.peak_step[m])
+            for i, x in enumerate(soc_grid):
+                _, n = fn(k, float(x), lo, hi, S, U, W[k], P, T, nf, 0, nu - 1, out)
+                if n == 0:
+                    L[m, :, i] = np.inf
     return L
 
 
@@ -240,16 +257,14 @@ def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions,
     EV = np.empty((n_m, n_x + 2 * pad))
     args = (chain.indptr, chain.indices, chain.probs)
     change, it, none_cost = np.inf, 0, float(options.infeasible_cost_L)
-    extrapolate = options.extrapolate and options.variant == "discounted"
+    slow = _slow_mode(chain, cont, g, options) if options.extrapolate else None
     while it < options.max_iter:
         expectation(*args, J, cont, stop, phi, pad, EV)
         bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, Jn, pol)
         d = Jn - J
         change = float(np.max(np.abs(d)))
-        if extrapolate and change >= options.tol:
-            # McQueen-Porteus: J* lies within J_n+1 + gamma / (1 - gamma) [min d, max d]; the
-            # middle of the bounds removes the slow constant mode (the policy does not change)
-            Jn += g / (1.0 - g) * 0.5 * (float(d.min()) + float(d.max()))
+        if slow is not None and change >= options.tol:
+            Jn += slow(d)
         J, Jn = Jn, J
         it += 1
         if change < options.tol:
@@ -257,6 +272,30 @@ def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions,
     expectation(*args, J, cont, stop, phi, pad, EV)
     return Iteration(J=J, policy=pol, EV=EV[:, pad:pad + n_x].copy(), iterations=it, change=change,
                      converged=change < options.tol)
+
+
+def _slow_mode(chain: MarkovChain, cont: np.ndarray, g: float, options: SdpOptions):
+    """The extrapolation of the iteration's slowest mode: a function of the change d of a
+    sweep giving what to add to J. Discounted: McQueen-Porteus (J* lies within J_n+1 + gamma /
+    (1 - gamma) [min d, max d]; the middle of the bounds). Shortest path: the slow mode is a
+    function u(m) of the Markov state alone, the Perron vector of M = diag(cont) P (a function
+    of m alone is shifted along the SOC unchanged, so M_pi u = lambda u under every policy pi);
+    the component alpha of d along it (weighted by M's left Perron vector, averaged over SOC)
+    would come back lambda^k alpha u in the sweeps to follow: their sum lambda / (1 - lambda)
+    alpha u is added at once. Neither changes the fixed point, only the sweeps to reach it."""
+    if options.variant == "discounted":
+        return lambda d: g / (1.0 - g) * 0.5 * (float(d.min()) + float(d.max()))
+    M = cont[:, None] * chain.dense()
+    vals, right = np.linalg.eig(M)
+    k = int(np.argmax(vals.real))
+    lam = float(vals[k].real)
+    if not 0.0 < lam < 1.0 - 1e-12:
+        return None
+    u = np.abs(right[:, k].real)
+    vals_l, left = np.linalg.eig(M.T)
+    w = np.abs(left[:, int(np.argmax(vals_l.real))].real)
+    scale = lam / (1.0 - lam) / float(w @ u)
+    return lambda d: (scale * float(w @ d.mean(axis=1))) * u[:, None]
 
 
 def _check_cases(cases, key: str):
@@ -308,7 +347,7 @@ def train_sdp(train_cases, spec: MarkovSpec | None = None, options: SdpOptions |
     stride = options.current_stride
     currents = np.asarray(first.problem.controls, dtype=float)
     shift_all = np.asarray(first.problem.shift)[0].astype(float)
-    L = stage_cost_table(cases, chain, soc_grid, stride)
+    L = stage_cost_table(cases, chain, soc_grid, stride, options.peak_feasible)
     phi, s = None, math.nan
     if options.variant == "shortest_path":
         s = options.terminal_s
@@ -318,13 +357,15 @@ def train_sdp(train_cases, spec: MarkovSpec | None = None, options: SdpOptions |
                 optima = [Optimum(c) for c in cases]
             s = float(np.mean([o.s_initial for o in optima]))
         phi = terminal_cost(first.vehicle, soc_grid, ctx.soc_target, s)
+    t1 = time.perf_counter()
     res = value_iteration(L, shift_all[::stride], soc_grid, chain, options, phi)
+    t_iter = time.perf_counter() - t1
     if not res.converged:
         warn_user(f"SDP: value iteration stopped after {res.iterations} sweeps (sup-norm change {res.change:.3g} l "
                   f">= tol {options.tol:g}); raise {options.key}.max_iter or {options.key}.tol")
     return SdpPolicy(soc_grid=soc_grid, controls_A=currents[::stride].copy(), currents_A=currents,
                      shift=shift_all, policy=res.policy, J=res.J, EV=res.EV, chain=chain, options=options,
-                     training_cycles=[c.name for c in cases], training_s=time.perf_counter() - t0,
+                     training_cycles=[c.name for c in cases], training_s=time.perf_counter() - t0, iteration_s=t_iter,
                      iterations=res.iterations, change=res.change, converged=res.converged,
                      architecture=first.architecture.name, dt_s=float(first.dt_s), soc_target=float(ctx.soc_target),
                      terminal_s=float(s))
@@ -332,7 +373,7 @@ def train_sdp(train_cases, spec: MarkovSpec | None = None, options: SdpOptions |
 
 # --------------------------------------------------------------------------- the policy
 _CHAIN_ARRAYS = ("cells", "indptr", "indices", "probs", "p_end", "visits", "rep_case", "rep_step", "rep_speed_mps",
-                 "rep_demand_W", "nearest")
+                 "rep_demand_W", "peak_case", "peak_step", "nearest")
 _ARRAYS = ("soc_grid", "controls_A", "currents_A", "shift", "policy", "J", "EV")
 KIND = "hevdp SDP policy"
 
@@ -343,7 +384,8 @@ class SdpPolicy:
     currents_A, shift: the case's current grid and the SOC increment of each current (the
     controller's next-SOC); policy (n_m, n_x): index into controls_A (-1: none admissible);
     J: the cost-to-go (l); EV: the expected continuation at each node (l); chain; options;
-    training_cycles, training_s (s), iterations, change (the last sup-norm change, l)."""
+    training_cycles, training_s (s: chain, stage costs and iteration), iteration_s (s: the value
+    iteration alone), iterations, change (the last sup-norm change, l)."""
 
     soc_grid: np.ndarray
     controls_A: np.ndarray
@@ -356,6 +398,7 @@ class SdpPolicy:
     options: SdpOptions
     training_cycles: list
     training_s: float
+    iteration_s: float
     iterations: int
     change: float
     converged: bool
@@ -409,7 +452,7 @@ class SdpPolicy:
         arrays = {n: getattr(self, n) for n in _ARRAYS} | {f"chain_{n}": getattr(self.chain, n) for n in _CHAIN_ARRAYS}
         spec = self.chain.spec
         meta = {"options": asdict(self.options), "training_cycles": list(self.training_cycles),
-                "training_s": self.training_s, "iterations": self.iterations, "change": self.change,
+                "training_s": self.training_s, "iteration_s": self.iteration_s, "iterations": self.iterations, "change": self.change,
                 "converged": self.converged, "architecture": self.architecture, "dt_s": self.dt_s,
                 "soc_target": self.soc_target, "terminal_s": self.terminal_s,
                 "soc_window": [float(self.soc_grid[0]), float(self.soc_grid[-1])], "soc_nodes": int(self.soc_grid.size),
@@ -432,6 +475,7 @@ class SdpPolicy:
             chain = MarkovChain(**{n: arrays[f"chain_{n}"] for n in _CHAIN_ARRAYS}, spec=spec)
             pol = cls(**{n: arrays[n] for n in _ARRAYS}, chain=chain, options=SdpOptions(**meta["options"]),
                       training_cycles=list(meta["training_cycles"]), training_s=float(meta["training_s"]),
+                      iteration_s=float(meta["iteration_s"]),
                       iterations=int(meta["iterations"]), change=float(meta["change"]),
                       converged=bool(meta["converged"]), architecture=str(meta["architecture"]),
                       dt_s=float(meta["dt_s"]), soc_target=float(meta["soc_target"]),
