@@ -52,9 +52,10 @@ def test_rules_run_as_a_controller_and_round_trip(trained, tmp_path):
     for a in ("soc_edges", "speed_edges_mps", "demand_edges_W", "current_A", "count"):
         np.testing.assert_array_equal(getattr(back, a), getattr(table, a))
     assert back.training_cycles == (case.name,) and back.metadata["method"].startswith("binned means")
+    assert back.metadata["soc_step"] == table.metadata["soc_step"]
     assert not list(tmp_path.glob(".*tmp"))
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
-    with pytest.raises(hevdp.InputError, match="not a rule table"):
+    with pytest.raises(hevdp.InputError, match="damaged rule table"):
         RuleTable.load(tmp_path / "bad.npz")
 
 

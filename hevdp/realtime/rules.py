@@ -19,14 +19,12 @@ of the grid nearest to it (``hevdp.causal.stage.pick``).
 
 The table is stored as ``.npz`` read without pickles: the grids, the table, the sample count
 per bin and a JSON metadata string (the training cycles, the method, the fallback, hevdp's
-version), written atomically.
+version), written atomically (``hevdp.realtime.store``).
 """
 
 from __future__ import annotations
 
-import json
 import math
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,6 +34,7 @@ from ..errors import ConfigError, InputError
 
 METHOD = "binned means of the DP optima's currents over (SOC, speed, demand power)"
 FALLBACK = "empty bin: the value of the nearest non-empty bin (Euclidean distance in bin units; ties: lower index)"
+KIND = "rule table"
 ARRAYS = ("soc_edges", "speed_edges_mps", "demand_edges_W", "current_A", "count")
 
 
@@ -77,36 +76,28 @@ class RuleTable:
 
     # ------------------------------------------------------------------ storage
     def save(self, path) -> Path:
-        """Write the table to ``path`` (``.npz``, atomically)."""
-        from ..causal.optimum import _atomic, _savez
+        """Write the table to ``path`` (``.npz``, atomically: ``store.save_npz``)."""
         from ..version import __version__
+        from .store import save_npz
 
-        path = Path(path)
         meta = dict(self.metadata) | {"training_cycles": list(self.training_cycles), "training_s": self.training_s,
                                       "method": METHOD, "fallback": FALLBACK, "hevdp_version": __version__,
                                       "shape": list(self.current_A.shape), "units": {
                                           "soc_edges": "-", "speed_edges_mps": "m/s", "demand_edges_W": "W",
                                           "current_A": "A", "count": "samples"}}
-        arrays = {a: np.asarray(getattr(self, a)) for a in ARRAYS} | {"metadata": np.asarray(json.dumps(meta))}
-        _atomic(path, lambda tmp: _savez(tmp, arrays))
-        return path
+        return save_npz(path, {a: getattr(self, a) for a in ARRAYS}, meta, KIND)
 
     @classmethod
     def load(cls, path) -> "RuleTable":
-        """A table written by ``save`` (read without pickles); ``InputError`` for a file that
-        is not one."""
-        path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {a: np.array(z[a]) for a in ARRAYS}
-                meta = json.loads(str(z["metadata"]))
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
-            raise InputError(f"{path}: not a rule table written by RuleTable.save ({type(exc).__name__}: {exc})") \
-                from None
+        """A table written by ``save`` (read without pickles); ``InputError`` (exit 2) for a
+        file that is not one or is damaged."""
+        from .store import load_npz
+
+        arrays, meta = load_npz(path, KIND, ARRAYS)
         shape = tuple(arrays[e].size - 1 for e in ARRAYS[:3])
         if arrays["current_A"].shape != shape or arrays["count"].shape != shape:
             raise InputError(f"{path}: the table's shape {arrays['current_A'].shape} does not match its grids {shape}")
-        return cls(**arrays, training_cycles=tuple(meta.get("training_cycles", ())),
+        return cls(**{a: np.array(v) for a, v in arrays.items()}, training_cycles=tuple(meta.get("training_cycles", ())),
                    training_s=float(meta.get("training_s", 0.0)), metadata=meta)
 
 
