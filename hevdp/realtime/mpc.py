@@ -11,7 +11,8 @@ The horizon DP is the engine's own: the one-state shift engine's backward kernel
 case's DP problem (model, stage cost, current grid, SOC increments: the stage costs the causal
 simulator applies), called on the horizon's slice of the problem's arrays with a preallocated
 cost-to-go array. The horizon's SOC grid is a window of ``soc_window`` around the present SOC
-(the whole SOC range when None) with spacing ``soc_step``; ``current_stride`` takes every n-th
+(the whole SOC range when None), narrowed to the states the horizon can reach at the
+grid's largest currents, with spacing ``soc_step``; ``current_stride`` takes every n-th
 current of the grid.
 
 Forecasts of the demand over stages 1 .. H - 1 of the horizon (stage 0 is the present, known
@@ -129,7 +130,9 @@ class MpcController:
         c.JR = _strided_range(core.control_range(p), st, c.U.size)
         c.lo, c.hi = (float(v) for v in p.x_bounds)
         d = self.soc_step or soc_step or float(case.scenario.solver.soc_step)
-        width = (c.hi - c.lo) if self.soc_window is None else min(2.0 * self.soc_window, c.hi - c.lo)
+        reach = c.H * float(np.max(np.abs(np.asarray(c.S[:1] if S.strides[0] == 0 else c.S))))
+        half = math.inf if self.soc_window is None else min(self.soc_window, reach + d)
+        width = min(2.0 * half, c.hi - c.lo)
         c.n = core.StageGrids.nodes(0.0, width, d)
         c.d = width / (c.n - 1)
         c.width = width

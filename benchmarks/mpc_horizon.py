@@ -1,0 +1,117 @@
+"""Gap to the DP optimum and per-step compute time of DP-horizon MPC against its horizon, and
+of the rules extracted from DP optima, on the bus cycles (docs/realtime.md).
+
+    .venv/bin/python benchmarks/mpc_horizon.py                       # the three thesis cycles
+    .venv/bin/python benchmarks/mpc_horizon.py --horizons 10 60 --cycles braunschweig
+
+Scenario configs/causal.yaml (series bus, SOC 0.85 -> 0.85, -120..480 A in 0.5 A; the optimum
+by its IDP). Per test cycle:
+
+* ``mpc_preview``: the cycle as the forecast (the upper bound of any forecast), terminal cost
+  at the DP's own equivalence factor of the test cycle (s(0) of eq. 3.42, ``Optimum.s_initial``);
+* ``mpc_constant_speed``: the present speed held over the horizon, terminal cost at the mean
+  s(0) of the other cycles' optima (trained elsewhere, as the causal study's A-ECMS);
+* ``ecms``: ECMS with the constant s of the causal MPC (the horizon-free reference: with a
+  linear terminal price and no binding SOC limit the horizon DP decouples into ECMS steps);
+* ``dp_rules``: the rule table fitted to the other cycles' optima (leave one out).
+
+Gap: SOC-corrected as the causal study's (``Optimum.row``). Per-step time: the MPC's ``act``,
+wall time, on whatever load the machine has (printed with the load average). Results are kept
+in ``--out`` (JSON, one entry per run, resumed: a run already there is not repeated) and
+printed as a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cycles", nargs="+", default=["braunschweig", "manhattan", "orange_county"])
+    ap.add_argument("--horizons", nargs="+", type=float, default=[10, 30, 60, 120, 300])
+    ap.add_argument("--soc-window", type=float, default=0.05)
+    ap.add_argument("--current-stride", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "mpc_horizon.json")
+    args = ap.parse_args(argv)
+
+    import numpy as np
+
+    import hevdp
+    from hevdp.causal import ECMS
+    from hevdp.causal.case import make_case
+    from hevdp.causal.optimum import Optimum
+    from hevdp.causal.simulator import simulate
+    from hevdp.realtime.mpc import MpcController
+    from hevdp.realtime.rules import fit_rules
+
+    ls = hevdp.load_scenario(ROOT / "configs" / "causal.yaml")
+    cache = args.out.parent / "optimum"
+    cases, optima = {}, {}
+    for name in args.cycles:
+        cases[name] = make_case(ls.scenario, ls.base_dir, name, next(iter(cases.values())).vehicle if cases else None)
+        optima[name] = Optimum(cases[name], cache=cache)
+    done = json.loads(args.out.read_text()) if args.out.is_file() else []
+    seen = {(r["cycle"], r["strategy"], r["horizon_s"]) for r in done}
+
+    def record(row):
+        done.append(row)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.out.with_suffix(".tmp")
+        tmp.write_text(json.dumps(done, indent=1))
+        os.replace(tmp, args.out)
+        print(f"{row['cycle']:>14} {row['strategy']:>20} H={row['horizon_s']:>5g} gap {row['gap_pct']:6.2f} % "
+              f"SOC_N {row['soc_final']:.4f} step {1e3 * row['step_mean_s']:.2f} ms (p95 "
+              f"{1e3 * row['step_p95_s']:.2f}) run {row['run_s']:.0f} s load {row['load']:.1f}", flush=True)
+
+    def run(name, strategy, horizon, controller, extra=None):
+        if (name, strategy, horizon) in seen:
+            return
+        case, opt = cases[name], optima[name]
+        load = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        sim = simulate(controller, case)
+        wall = time.perf_counter() - t0
+        gap = opt.row(sim)[0]
+        timing = controller.timing() if hasattr(controller, "timing") else {
+            "step_mean_s": wall / case.n_steps, "step_median_s": float("nan"), "step_p95_s": float("nan"),
+            "step_max_s": float("nan")}
+        record({"cycle": name, "strategy": strategy, "horizon_s": horizon, "gap_pct": gap["gap_to_optimum_pct"],
+                "soc_final": gap["soc_final"], "fuel_L": gap["fuel_L"], "fuel_corrected_L": gap["fuel_corrected_L"],
+                "optimum_fuel_L": opt.fuel_L, "run_s": wall, "load": (load + os.getloadavg()[0]) / 2,
+                "soc_window": args.soc_window, "current_stride": args.current_stride, **timing,
+                **((extra() if callable(extra) else extra) or {})})
+
+    for name in args.cycles:
+        others = [c for c in args.cycles if c != name]
+        s_own = optima[name].s_initial
+        s_trained = float(np.mean([optima[c].s_initial for c in others])) if others else s_own
+        if others:
+            t0 = time.perf_counter()
+            table = fit_rules([cases[c] for c in others], [optima[c] for c in others])
+            run(name, "dp_rules", 0.0, table.controller(), {"training_s": time.perf_counter() - t0,
+                                                            "policy_bytes": table.nbytes})
+        run(name, "ecms", 0.0, ECMS(s_trained), {"s": s_trained})
+        for H in args.horizons:
+            for forecast, s in (("preview", s_own), ("constant_speed", s_trained)):
+                mpc = MpcController(H, forecast, equivalence_factor=s, soc_window=args.soc_window,
+                                    current_stride=args.current_stride).bind(cases[name])
+                run(name, f"mpc_{forecast}", H, mpc, lambda m=mpc, s=s: {
+                    "s": s, "soc_nodes": m.n, "fallbacks": m.fallbacks, "ecms_steps": m.ecms_steps})
+    print()
+    print("| cycle | strategy | H (s) | gap (%) | SOC_N | step mean (ms) | step p95 (ms) | run (s) | load |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in sorted(done, key=lambda r: (r["cycle"], r["strategy"], r["horizon_s"])):
+        print(f"| {r['cycle']} | {r['strategy']} | {r['horizon_s']:g} | {r['gap_pct']:.2f} | {r['soc_final']:.4f} | "
+              f"{1e3 * r['step_mean_s']:.2f} | {1e3 * r['step_p95_s']:.2f} | {r['run_s']:.0f} | {r['load']:.1f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
