@@ -66,7 +66,24 @@ def test_constant_speed_forecast_sees_no_future(tmp_path):
     assert not np.array_equal(runs[0].control_index, runs[1].control_index)
 
 
+def test_markov_forecast_of_the_cycle_itself_is_the_preview(tmp_path):
+    """The deterministic chain of the case (each step's one successor the next) forecasts the
+    cycle exactly: the same decisions as the preview."""
+    from hevdp.realtime.markov import MarkovChain
+
+    case = head_case(tmp_path, 60)
+    chain = MarkovChain.cyclic(case)
+    runs = [simulate(MpcController(20, f, equivalence_factor=2.5, **kw).bind(case), case)
+            for f, kw in (("preview", {}), ("markov", {"chain": chain, "chain_cases": [case]}))]
+    np.testing.assert_array_equal(runs[0].control_index, runs[1].control_index)
+    fitted = MarkovChain.fit([case])
+    mpc = MpcController(20, "markov", equivalence_factor=2.5, chain=fitted, chain_cases=[case]).bind(case)
+    sim = simulate(mpc, case)
+    assert not np.array_equal(sim.control_index, runs[0].control_index) and len(mpc.memo) > 1
+
+
 @pytest.mark.parametrize("kw, key", [
+    ({"forecast": "markov"}, "chain"),
     ({"horizon_s": 0}, "horizon_s"), ({"horizon_s": -10}, "horizon_s"), ({"horizon_s": math.nan}, "horizon_s"),
     ({"horizon_s": "ten"}, "horizon_s"), ({"forecast": "crystal_ball"}, "forecast"),
     ({"soc_window": 0.0}, "soc_window"), ({"current_stride": 1.5}, "current_stride"),

@@ -19,9 +19,17 @@ Forecasts of the demand over stages 1 .. H - 1 of the horizon (stage 0 is the pr
 exactly: the observation's stage costs are computed from it):
 
 * ``preview``: the cycle itself (a perfect forecast: the upper bound of any forecast);
-* ``constant_speed``: the present speed held, no acceleration, no grade (the series and
-  fuel-cell buses: their demand from ``series.powertrain.traction_demand``, tabulated over
-  speed when bound).
+* ``constant_speed``: the present speed held, no acceleration, no grade (their demand from
+  ``series.powertrain.traction_demand``, tabulated over speed when bound);
+* ``markov``: the expected demand of a Markov chain of the disturbance
+  (``hevdp.realtime.markov.MarkovChain``, fitted on ``chain_cases``): from the present state
+  m_0 the distribution p_t = p_{t-1} P, each step's exogenous row the p_t-weighted mean of the
+  states' representative rows (a certainty-equivalent forecast; the chain's key-off is not
+  used: the horizon ends with the cycle, whose length is known).
+
+The forecasts other than the preview take the series and fuel-cell buses (exogenous inputs
+that are powers, so that a mean of rows is a demand); their control ranges are those of the
+forecast rows at any SOC (``hevdp.vehicles.soc.admissible_control_range``).
 
 Terminal cost at the horizon's end x_H, litres of fuel: ``equivalence_factor`` s (a number or
 one per time step, e.g. the DP's s(k) of eq. 3.42) times the battery energy the horizon
@@ -51,7 +59,7 @@ from ..causal.strategies import battery_energy_J, fuel_power_per_L, hold_nan
 from ..dp import core
 from ..errors import ConfigError
 
-FORECASTS = ("preview", "constant_speed")
+FORECASTS = ("preview", "constant_speed", "markov")
 SPEED_TABLE_STEP_MPS = 0.05   # speed resolution of the constant-speed forecast's demand table
 
 
@@ -74,11 +82,15 @@ class MpcController:
 
     def __init__(self, horizon_s: float, forecast: str = "preview", equivalence_factor=None, terminal=None,
                  soc_step: float | None = None, soc_window: float | None = 0.05, current_stride: int = 1,
-                 name: str | None = None, where: str = "mpc."):
+                 chain=None, chain_cases=None, name: str | None = None, where: str = "mpc."):
         self.horizon_s = _check_positive(horizon_s, "horizon_s", where)
         if forecast not in FORECASTS:
             raise ConfigError(f"{where}forecast: {forecast!r} is none of {', '.join(FORECASTS)}")
         self.forecast = forecast
+        if forecast == "markov" and (chain is None or chain_cases is None):
+            raise ConfigError(f"{where}chain: the markov forecast needs a MarkovChain (hevdp.realtime.markov) and "
+                              f"the training cases it was fitted on (chain_cases)")
+        self.chain, self.chain_cases = chain, None if chain_cases is None else list(chain_cases)
         if (equivalence_factor is None) == (terminal is None):
             raise ConfigError(f"{where}equivalence_factor / {where}terminal: give one terminal cost, an equivalence "
                               f"factor or a callable terminal(soc, observation)")
@@ -155,32 +167,69 @@ class MpcController:
             c.s_per_step = hold_nan(s[:c.N], fill)
         else:
             c.s_per_step = None
-        if self.forecast == "constant_speed":
-            c._speed_table(case)
+        if self.forecast != "preview":
+            c._forecast_tables(case)
         return c
 
-    def _speed_table(self, case) -> None:
-        """The constant-speed forecast's exogenous rows and control ranges over a speed grid."""
+    def _forecast_tables(self, case) -> None:
+        """What a forecast needs: the buffers of the horizon's rows and, for the constant
+        speed, the exogenous rows and control ranges over a speed grid; for the Markov chain,
+        each state's representative row (memo of the forecasts per present state)."""
         from ..models.vehicle import StageKinematics
         from ..vehicles.series import dp_model as sd
         from ..vehicles.series.powertrain import traction_demand
         from ..vehicles.series.problems import stage_exo
-        from ..vehicles.soc import admissible_control_range
 
         if case.problem.model is not sd.SOC:
-            raise ConfigError(f"{self.where}forecast: constant_speed takes the series and fuel-cell buses' one-state "
-                              f"model; this case's {case.architecture.name} problem is another")
-        bus = case.vehicle
-        vmax = float(np.max(case.speed_mps)) if case.speed_mps.size else 0.0
-        v = np.arange(0.0, 1.5 * vmax + 5.0, SPEED_TABLE_STEP_MPS)
-        kin = StageKinematics(v, np.zeros_like(v), np.zeros_like(v), case.dt_s)
-        Wv = np.ascontiguousarray(stage_exo(bus, traction_demand(bus, kin)), dtype=float)
-        ocv = np.asarray(self.T.ocv)
-        JRv = admissible_control_range(self.U_full, Wv, float(self.P.r), float(ocv.min()), float(ocv.max()),
-                                       float(source_of(bus).max_power_W), float(self.P.surplus))
-        self.Wv, self.JRv = Wv, _strided_range(JRv, self.current_stride, self.U.size)
+            raise ConfigError(f"{self.where}forecast: {self.forecast} takes the series and fuel-cell buses' one-state "
+                              f"model (exogenous inputs that are powers); this case's {case.architecture.name} "
+                              f"problem is another")
         self.Wbuf = np.empty((self.H, self.W.shape[1]))
         self.JRbuf = np.empty((self.H, 2), dtype=np.int64)
+        if self.forecast == "constant_speed":
+            bus = case.vehicle
+            vmax = float(np.max(case.speed_mps)) if case.speed_mps.size else 0.0
+            v = np.arange(0.0, 1.5 * vmax + 5.0, SPEED_TABLE_STEP_MPS)
+            kin = StageKinematics(v, np.zeros_like(v), np.zeros_like(v), case.dt_s)
+            self.Wv = np.ascontiguousarray(stage_exo(bus, traction_demand(bus, kin)), dtype=float)
+            self.JRv = self._ranges(self.Wv)
+            return
+        ch = self.chain
+        try:
+            self.Wrep = np.stack([np.asarray(self.chain_cases[int(c)].problem.exo[int(k)], dtype=float)
+                                  for c, k in zip(ch.rep_case, ch.rep_step)])
+        except (IndexError, AttributeError) as exc:
+            raise ConfigError(f"{self.where}chain_cases: not the cases the chain was fitted on ({exc})") from None
+        if self.Wrep.shape[1] != self.W.shape[1]:
+            raise ConfigError(f"{self.where}chain_cases: their problems' exogenous inputs ({self.Wrep.shape[1]} per "
+                              f"step) are not this case's ({self.W.shape[1]})")
+        self.rows = np.repeat(np.arange(ch.n_states), np.diff(ch.indptr))
+        self.memo = {}
+
+    def _ranges(self, W: np.ndarray) -> np.ndarray:
+        """The control ranges (strided) of exogenous rows ``W`` at any SOC (``soc.admissible_control_range``)."""
+        from ..vehicles.soc import admissible_control_range
+
+        ocv = np.asarray(self.T.ocv)
+        JR = admissible_control_range(self.U_full, W, float(self.P.r), float(ocv.min()), float(ocv.max()),
+                                      float(source_of(self.case.vehicle).max_power_W), float(self.P.surplus))
+        return _strided_range(JR, self.current_stride, self.U.size)
+
+    def _markov_rows(self, m0: int):
+        """The expected exogenous rows of the H - 1 steps after a step in state m0 (the
+        distribution p_t = p_{t-1} P from p_0 = e_m0, each row the p_t-weighted mean of the
+        states' representative rows) and their control ranges; computed once per state."""
+        got = self.memo.get(m0)
+        if got is None:
+            ch = self.chain
+            p = np.zeros(ch.n_states)
+            p[m0] = 1.0
+            W = np.empty((max(self.H - 1, 0), self.Wrep.shape[1]))
+            for t in range(W.shape[0]):
+                p = np.bincount(ch.indices, weights=p[self.rows] * ch.probs, minlength=ch.n_states)
+                W[t] = p @ self.Wrep
+            got = self.memo[m0] = (W, self._ranges(W))
+        return got
 
     # ------------------------------------------------------------------ the controller
     def reset(self, context: Context) -> None:
@@ -245,10 +294,12 @@ class MpcController:
         W, JR = self.Wbuf[:h], self.JRbuf[:h]
         W[0], JR[0] = self.W[k], self.JR[k]       # the present, known
         if h > 1:
-            v = float(obs.speed_mps)
-            i = min(int(round(v / SPEED_TABLE_STEP_MPS)), self.Wv.shape[0] - 1)
-            W[1:] = self.Wv[i]
-            JR[1:] = self.JRv[i]
+            if self.forecast == "constant_speed":
+                i = min(int(round(float(obs.speed_mps) / SPEED_TABLE_STEP_MPS)), self.Wv.shape[0] - 1)
+                W[1:], JR[1:] = self.Wv[i], self.JRv[i]
+            else:
+                Wm, JRm = self._markov_rows(self.chain.state_at(obs))
+                W[1:], JR[1:] = Wm[:h - 1], JRm[:h - 1]
         return self.S[k:k + h], W, JR
 
     def _s(self, k: int) -> float:
