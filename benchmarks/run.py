@@ -24,6 +24,9 @@ Cases (Braunschweig, reference scenario configs/reference.yaml, SOC 0.85 -> 0.85
   general  the reference problem as a step function (benchmarks/bus_step.py) on the general
            kernel vs the shift engine, one full-grid pass dSOC 1e-3, dI 0.5 A: times, rates,
            fuel difference
+  mpc      DP-horizon MPC (hevdp.realtime.mpc) on configs/causal.yaml's grid (dI 0.5 A, the
+           horizon's SOC window +-0.05 in 1e-3), the preview at H = 60 s and 300 s, the first
+           MPC_STEPS time steps: per-step compute time                       target p95 < dt (1 s)
   compile  cold compile (an empty kernel cache of its own) of the docs/extending.md model on
            the compiled engine, and of the layered engine for a small two-state model
            (tests/toymodels2.py, the route a state-dependent model had before the general
@@ -74,7 +77,8 @@ CYCLE = "braunschweig"
 SOC0 = SOC_F = 0.85
 SOFT_WEIGHT = 1e4  # l per SOC^2: a final-SOC error of 1e-3 costs 0.01 l
 
-CASES = ("idp", "finest", "startup", "numpy", "family", "thermal", "thermal_const", "startstop", "general", "compile")
+CASES = ("idp", "finest", "startup", "numpy", "family", "thermal", "thermal_const", "startstop", "general", "mpc",
+         "compile")
 SLOW = ("finest",)
 LOADED = ("idp", "finest", "family", "thermal", "thermal_const", "startstop")   # timed cases run under load
 LOAD_TARGETS = {1: 2.5, 2: 4.0}   # slowdown against idle beside n CPU-bound processes (2 cores)
@@ -82,7 +86,9 @@ IDLE_NOISE = 1.05                 # adaptive idle may be this much above fixed i
 TARGETS = {"idp": "<= 10 s", "finest": "<= 600 s, < 4 GB", "startup": "< 2 s", "numpy": "-",
            "family": "< one by one, identical",
            "thermal": "<= 60 s", "thermal_const": "<= 60 s", "startstop": "<= 60 s", "general": "same optimum",
-           "compile": "<= 60 s"}
+           "compile": "<= 60 s", "mpc": "p95 step < 1 s"}
+MPC_HORIZONS_S = (60, 300)
+MPC_STEPS = 200
 
 
 # --------------------------------------------------------------------------- problem building
@@ -544,7 +550,38 @@ def worker_compile(args) -> dict:
     return out
 
 
+def worker_mpc(args) -> dict:
+    import numpy as np
+
+    import hevdp
+    from hevdp.causal.case import make_case
+    from hevdp.causal.simulator import Stepper
+    from hevdp.realtime.mpc import MpcController
+
+    ls = hevdp.load_scenario(str(ROOT / "configs" / "causal.yaml"))
+    case = make_case(ls.scenario, ls.base_dir, args.cycle)
+    calib = [calibrate()]
+    out = {"horizons": {}}
+    for H in MPC_HORIZONS_S:
+        mpc = MpcController(H, "preview", equivalence_factor=2.5).bind(case)
+        mpc.reset(case.context())
+        st = Stepper(case, mpc.name)
+        for _ in range(min(MPC_STEPS, case.n_steps) + 1):   # the first step loads the kernels: not counted
+            st.apply(0, mpc.act(st.observe()))
+        t = mpc.step_times_s[1:st.k]
+        out["horizons"][str(H)] = {"steps": int(t.size), "soc_nodes": mpc.n, "mean_s": float(t.mean()),
+                                   "median_s": float(np.median(t)), "p95_s": float(np.percentile(t, 95)),
+                                   "max_s": float(t.max()), "total_s": float(t.sum())}
+    calib.append(calibrate())
+    h = out["horizons"]
+    out.update(wall_s=sum(v["total_s"] for v in h.values()), calibration_s=calib, fuel_l=float("nan"),
+               p95_max_s=max(v["p95_s"] for v in h.values()), dt_s=case.dt_s, load=os.getloadavg(),
+               peak_rss_MB=peak_rss_MB())
+    return out
+
+
 WORKERS = {
+    "mpc": worker_mpc,
     "thermal": lambda a: worker_study(a, "configs/thermal.yaml", [
         "sweep.study.thermal.resistance_model=[temperature]", "sweep.study.thermal.cop=[2]"]),
     "thermal_const": lambda a: worker_study(a, "configs/thermal.yaml", [
@@ -702,6 +739,12 @@ def table(results: dict) -> str:
                          f"{g['transitions']:.3g}", fmt_rate(g["transitions_per_s"]), f"{r['peak_rss_MB']:.0f}",
                          TARGETS["general"] if key == "general" else "-",
                          ok(abs(r["fuel_diff_rel"]) < 1e-9) if key == "general" else "-"))
+    if "mpc" in results:
+        r = results["mpc"]
+        for H, g in r["horizons"].items():
+            rows.append((f"mpc step, preview H = {H} s ({g['soc_nodes']} SOC nodes), median / p95 ms",
+                         f"{1e3 * g['median_s']:.1f} / {1e3 * g['p95_s']:.1f}", "-", "-", f"{r['peak_rss_MB']:.0f}",
+                         TARGETS["mpc"], ok(g["p95_s"] < r["dt_s"])))
     if "compile" in results:
         r = results["compile"]
         for key, label in (("extending_model", "cold compile + solve, extending.md model (general kernel)"),
