@@ -7,11 +7,13 @@ of the rules extracted from DP optima, on the bus cycles (docs/realtime.md).
 Scenario configs/causal.yaml (series bus, SOC 0.85 -> 0.85, -120..480 A in 0.5 A; the optimum
 by its IDP). Per test cycle:
 
-* ``mpc_preview``: the cycle as the forecast (the upper bound of any forecast), terminal cost
-  at the DP's own equivalence factor of the test cycle (s(0) of eq. 3.42, ``Optimum.s_initial``);
-* ``mpc_constant_speed``: the present speed held over the horizon, terminal cost at the mean
-  s(0) of the other cycles' optima (trained elsewhere, as the causal study's A-ECMS);
-* ``ecms``: ECMS with the constant s of the causal MPC (the horizon-free reference: with a
+* ``mpc_preview_dp_price``: the cycle as the forecast (the upper bound of any forecast) and the
+  terminal cost at the DP's own price of battery energy at the horizon's end (s(k + H) of eq.
+  3.42 along the test cycle's optimum): a-causal twice over, the ideal MPC;
+* ``mpc_preview``: the cycle as the forecast, the terminal cost at a constant s trained on the
+  other cycles (the mean of their optima's s(0), ``Optimum.s_initial``);
+* ``mpc_constant_speed``: the present speed held over the horizon, the same trained s (causal);
+* ``ecms``: ECMS with the same trained s (the horizon-free reference: with a
   linear terminal price and no binding SOC limit the horizon DP decouples into ECMS steps);
 * ``dp_rules``: the rule table fitted to the other cycles' optima (leave one out).
 
@@ -88,22 +90,26 @@ def main(argv=None) -> int:
                 "soc_window": args.soc_window, "current_stride": args.current_stride, **timing,
                 **((extra() if callable(extra) else extra) or {})})
 
+    trained = {}
     for name in args.cycles:
         others = [c for c in args.cycles if c != name]
-        s_own = optima[name].s_initial
-        s_trained = float(np.mean([optima[c].s_initial for c in others])) if others else s_own
+        trained[name] = float(np.mean([optima[c].s_initial for c in others])) if others else optima[name].s_initial
         if others:
             t0 = time.perf_counter()
             table = fit_rules([cases[c] for c in others], [optima[c] for c in others])
             run(name, "dp_rules", 0.0, table.controller(), {"training_s": time.perf_counter() - t0,
                                                             "policy_bytes": table.nbytes})
-        run(name, "ecms", 0.0, ECMS(s_trained), {"s": s_trained})
-        for H in args.horizons:
-            for forecast, s in (("preview", s_own), ("constant_speed", s_trained)):
+        run(name, "ecms", 0.0, ECMS(trained[name]), {"s": trained[name]})
+    for H in args.horizons:          # the short horizons of every cycle first
+        for name in args.cycles:
+            s_dp = optima[name].s_dp
+            for label, forecast, s in (("mpc_preview_dp_price", "preview", s_dp),
+                                       ("mpc_preview", "preview", trained[name]),
+                                       ("mpc_constant_speed", "constant_speed", trained[name])):
                 mpc = MpcController(H, forecast, equivalence_factor=s, soc_window=args.soc_window,
                                     current_stride=args.current_stride).bind(cases[name])
-                run(name, f"mpc_{forecast}", H, mpc, lambda m=mpc, s=s: {
-                    "s": s, "soc_nodes": m.n, "fallbacks": m.fallbacks, "ecms_steps": m.ecms_steps})
+                run(name, label, H, mpc, lambda m=mpc, s=s: {
+                    "s": float(np.nanmean(s)), "soc_nodes": m.n, "fallbacks": m.fallbacks, "ecms_steps": m.ecms_steps})
     print()
     print("| cycle | strategy | H (s) | gap (%) | SOC_N | step mean (ms) | step p95 (ms) | run (s) | load |")
     print("|---|---|---|---|---|---|---|---|---|")

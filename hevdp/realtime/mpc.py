@@ -57,7 +57,7 @@ from ..causal.case import source_of
 from ..causal.controller import Context, Observation
 from ..causal.strategies import battery_energy_J, fuel_power_per_L, hold_nan
 from ..dp import core
-from ..errors import ConfigError
+from ..errors import ConfigError, InfeasibleError
 
 FORECASTS = ("preview", "constant_speed", "markov")
 SPEED_TABLE_STEP_MPS = 0.05   # speed resolution of the constant-speed forecast's demand table
@@ -314,7 +314,7 @@ class MpcController:
                 J[:], self.BL[h], self.BH[h] = core.terminal_cost(
                     SimpleNamespace(n_stages=0, terminal_weight=self.terminal_weight, x_final=self.x_final,
                                     x_final_tol=self.x_final_tol), core.StageGrids(self.G0[h:h + 1], self.d, self.n))
-            except Exception:   # InfeasibleError: the band lies outside the window
+            except InfeasibleError:   # the band lies outside the window
                 return False
             return True
         if self.terminal is not None:
