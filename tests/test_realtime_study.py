@@ -59,16 +59,15 @@ def study(heads, tmp_path_factory):
 @pytest.mark.slow
 def test_study_writes_the_table_with_every_strategy(study):
     s, out = study
-    from hevdp.config.schema import REALTIME_STRATEGIES
     tests = [f"{c}_head" for c in CYCLES]
     assert list(dict.fromkeys(s["cycle"])) == tests
     for cycle, g in s.groupby("cycle"):
         labels = list(g["strategy"])
         assert labels[0] == "dp_optimum"
-        for name in REALTIME_STRATEGIES:
-            hits = [x for x in labels if x == name or x.startswith(name + ":")]
-            assert hits, (cycle, name, labels)
-        assert {"mpc_preview:5s", "mpc_preview:20s", "mpc_forecast:5s", "mpc_forecast:20s"} <= set(labels)
+        assert {"sdp", "sdp_shortest_path", "rules", "aecms"} <= set(labels)
+        mpc = {(r["forecast"], r["horizon_s"]): r["strategy"] for _, r in g[g["forecast"] != ""].iterrows()}
+        assert mpc == {(f, h): f"mpc_{f}:{h:g}s" for f in ("preview", "constant_speed", "markov") for h in (5.0, 20.0)}
+        assert set(g.loc[g["forecast"] == "preview", "causal"]) == {False}
         ok = g[g["feasible"] & (g["strategy"] != "dp_optimum")]
         assert len(ok) == len(g) - 1, g[~g["feasible"]][["strategy", "reason"]]
         # SOC-corrected: no strategy beats the DP optimum by more than the grid error of these
@@ -79,8 +78,8 @@ def test_study_writes_the_table_with_every_strategy(study):
     sdp = s[s["strategy"].isin(["sdp", "sdp_shortest_path"])]
     assert (sdp["policy_bytes"] > 0).all() and (sdp["training_s"] > 0).all()
     table = (out / "tables" / "realtime.md").read_text()
-    for name in REALTIME_STRATEGIES:
-        assert f"| {name}" in table
+    for name in set(s["strategy"]):
+        assert f"| {name} |" in table
     from hevdp.io.parquet import read_metadata
     units = read_metadata(out / "summary.parquet")["units"]
     assert units["gap_to_optimum_pct"] == "%" and units["step_time_mean_s"] == "s" and units["policy_bytes"] == "B"

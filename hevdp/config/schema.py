@@ -618,8 +618,10 @@ class MpcConfig(_Strict):
     ``hevdp.realtime.mpc.MpcController``'s default (docs/realtime.md)."""
 
     horizons_s: list[float] = Field(default_factory=lambda: [10.0, 30.0, 60.0], description="horizons H, s")
-    forecast: Literal["constant_speed"] = Field(
-        "constant_speed", description="the causal forecast of mpc_forecast (mpc_preview: the cycle itself)")
+    forecasts: list[Literal["constant_speed", "markov"]] = Field(
+        default_factory=lambda: ["constant_speed", "markov"],
+        description="the causal forecasts of mpc_forecast, one row each (mpc_preview: the cycle itself); markov: the "
+                    "expected demand of the training cycles' Markov chain")
     terminal: Literal["equivalence", "sdp"] = Field(
         "equivalence", description="terminal cost at the horizon's end: A-ECMS's s_0 (from the training cycles) "
                                    "times the battery energy used, or the discounted SDP's cost-to-go")
@@ -636,6 +638,13 @@ class MpcConfig(_Strict):
         if not v or any(h <= 0 for h in v):
             raise ValueError("needs one or more horizons > 0")
         return v
+
+    @field_validator("forecasts")
+    @classmethod
+    def _forecasts(cls, v):
+        if not v:
+            raise ValueError("needs one or more forecasts")
+        return list(dict.fromkeys(v))
 
 
 class RulesConfig(_Strict):

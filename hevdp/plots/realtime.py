@@ -41,15 +41,16 @@ def policy_heatmaps(soc: np.ndarray, demand_kW: np.ndarray, current_A: np.ndarra
 @style.styled
 def gap_over_horizon(summary: pd.DataFrame, path: Path) -> Path:
     """The MPC's gap to the optimum (%) over its horizon H (s), one line per held-out cycle
-    and forecast; perfect preview solid, the causal forecast dashed."""
-    ok = summary[summary["feasible"] & summary["strategy"].str.startswith("mpc_")]
+    (colour) and forecast (line style: perfect preview solid, the causal forecasts dashed and
+    dotted)."""
+    ok = summary[summary["feasible"] & (summary["forecast"] != "")]
     fig, ax = style.subplots(figsize=style.size("column", aspect=0.75))
+    styles = {"preview": "-", "constant_speed": "--", "markov": ":"}
     for q, (cycle, g) in enumerate(ok.groupby("cycle", sort=False)):
-        for kind, ls in (("mpc_preview", "-"), ("mpc_forecast", "--")):
-            h = g[g["strategy"].str.startswith(kind + ":")].sort_values("horizon_s")
-            if len(h):
-                ax.plot(h["horizon_s"], h["gap_to_optimum_pct"], ls, marker="o", color=style.cycle_color(cycle, q),
-                        label=f"{style.cycle_name(cycle)}, {kind[4:]}")
+        for kind, h in g.groupby("forecast", sort=False):
+            h = h.sort_values("horizon_s")
+            ax.plot(h["horizon_s"], h["gap_to_optimum_pct"], styles.get(kind, "-."), marker="o",
+                    color=style.cycle_color(cycle, q), label=f"{style.cycle_name(cycle)}, {kind.replace('_', ' ')}")
     ax.axhline(0.0, color="black", lw=0.8)
     ax.set_xlabel("MPC horizon H (s)")
     ax.set_ylabel("gap to the DP optimum (%)")
@@ -69,6 +70,6 @@ def realtime_figures(summary: pd.DataFrame, traces: dict[str, pd.DataFrame],
     for name, p in policies.items():
         paths.append(policy_heatmaps(title=f"trained without {style.cycle_name(name)}",
                                      path=pdir / f"policy_{style.slug(name)}.png", **p))
-    if summary["strategy"].str.startswith("mpc_").any():
+    if (summary["forecast"] != "").any():
         paths.append(gap_over_horizon(summary, pdir / "gap_over_horizon.png"))
     return paths

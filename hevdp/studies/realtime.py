@@ -35,7 +35,7 @@ from ..vehicles import architecture_of, case_cycle, case_setup
 from ..vehicles.case import resolve_cycles
 from .tail import finish
 
-SUMMARY_COLUMNS = ["architecture", "cycle", "strategy", "horizon_s", "fuel_L", "fuel_corrected_L",
+SUMMARY_COLUMNS = ["architecture", "cycle", "strategy", "horizon_s", "forecast", "fuel_L", "fuel_corrected_L",
                    "gap_to_optimum_pct", "soc_final", "training_s", "policy_bytes", "step_time_mean_s",
                    "step_time_max_s", "train_cycles", "feasible", "reason"]
 POLICY_DIR = "policies"     # under the output folder: each test cycle's trained policies
@@ -154,7 +154,8 @@ def sdp_options(sc: Scenario, variant: str):
 
 # --------------------------------------------------------------------------- strategies
 def _strategies(sc: Scenario, tr: Trained, case: CausalCase):
-    """(label, horizon_s, make) per strategy: ``make()`` -> (controller, training_s, policy_bytes)."""
+    """(label, horizon_s, forecast, make) per strategy: ``make()`` -> (controller, training_s,
+    policy_bytes); forecast: the MPC's ("preview", "constant_speed", "markov"), else ""."""
     cfg = sc.study.realtime
     out = []
 
@@ -188,22 +189,27 @@ def _strategies(sc: Scenario, tr: Trained, case: CausalCase):
         else:
             (s0, secs), nbytes = tr.s0(), 8
             kw["equivalence_factor"] = s0
+        if forecast == "markov":
+            kw["chain"], kw["chain_cases"] = tr.chain(), tr.cases
         c = MpcController(horizon, forecast=forecast, where="study.realtime.mpc.", **kw).bind(case)
         return c, secs, nbytes
 
     for name in cfg.strategies:
         if name == "sdp":
-            out.append(("sdp", np.nan, lambda: sdp("discounted")))
+            out.append(("sdp", np.nan, "", lambda: sdp("discounted")))
         elif name == "sdp_shortest_path":
-            out.append(("sdp_shortest_path", np.nan, lambda: sdp("shortest_path")))
+            out.append(("sdp_shortest_path", np.nan, "", lambda: sdp("shortest_path")))
         elif name == "rules":
-            out.append(("rules", np.nan, rules))
+            out.append(("rules", np.nan, "", rules))
         elif name == "aecms":
-            out.append(("aecms", np.nan, aecms))
-        elif name in ("mpc_preview", "mpc_forecast"):
-            forecast = "preview" if name == "mpc_preview" else cfg.mpc.forecast
+            out.append(("aecms", np.nan, "", aecms))
+        elif name == "mpc_preview":
             for h in cfg.mpc.horizons_s:
-                out.append((f"{name}:{h:g}s", float(h), partial(mpc, forecast, float(h))))
+                out.append((f"mpc_preview:{h:g}s", float(h), "preview", partial(mpc, "preview", float(h))))
+        elif name == "mpc_forecast":
+            for f in cfg.mpc.forecasts:
+                for h in cfg.mpc.horizons_s:
+                    out.append((f"mpc_{f}:{h:g}s", float(h), f, partial(mpc, f, float(h))))
     return out
 
 
@@ -240,15 +246,15 @@ def realtime_case(sc: Scenario, base_dir: Path, pool: list[str], split: str, cac
     progress(f"{cc.name}: DP optimum {opt.fuel_L:.4f} l")
     names = ",".join(tr.names)
     base = {"architecture": arch.name, "cycle": cc.name}
-    rows = [base | {"strategy": "dp_optimum", "horizon_s": np.nan, "fuel_L": opt.fuel_L,
+    rows = [base | {"strategy": "dp_optimum", "horizon_s": np.nan, "forecast": "", "fuel_L": opt.fuel_L,
                     "fuel_corrected_L": opt.fuel_L, "gap_to_optimum_pct": 0.0, "soc_final": float(opt.x[-1]),
                     "training_s": np.nan, "policy_bytes": 0, "step_time_mean_s": np.nan, "step_time_max_s": np.nan,
                     "train_cycles": "", "feasible": True, "reason": "", "causal": False,
                     "correction_method": "", "runtime_s": opt.runtime_s}]
     traj = case.trajectory(opt.signals)
-    for label, horizon, make in _strategies(sc, tr, case):
-        head = base | {"strategy": label, "horizon_s": horizon, "train_cycles": names,
-                       "causal": not label.startswith("mpc_preview")}
+    for label, horizon, forecast, make in _strategies(sc, tr, case):
+        head = base | {"strategy": label, "horizon_s": horizon, "forecast": forecast, "train_cycles": names,
+                       "causal": forecast != "preview"}
         try:
             controller, train_s, nbytes = make()
             controller.name = label
