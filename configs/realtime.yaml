@@ -27,5 +27,13 @@ study:
     strategies: [sdp, sdp_shortest_path, mpc_preview, mpc_forecast, rules, aecms]
     split: leave_one_out
     train_cycles: null              # the cycles of cycle.name
+    # the policies' SOC window around the optima's (0.85 +- about 0.05): the discounted SDP over
+    # the whole window [0, 1] drains the battery (nothing in eq. 4.11 prices the charge left)
+    sdp: {soc_min: 0.7, soc_max: 0.95, soc_nodes: 101}
+    shortest_path: {gamma: 1.0, soc_min: 0.7, soc_max: 0.95, soc_nodes: 101}
+    mpc:
+      horizons_s: [10, 30, 60]
+      forecasts: [constant_speed, markov]
+      terminal: equivalence         # s_0 of the A-ECMS, trained on the training cycles
     ecms: {s_min: 1.0, s_max: 8.0, soc_tolerance: 1.0e-3}
     aecms: {soc_ref: 0.85, soc_min: 0.75, n_soc: 1, soc_tol: 0.01}

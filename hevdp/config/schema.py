@@ -605,6 +605,11 @@ class SdpConfig(_Strict):
                                                             "iteration, L")
     max_iter: int | None = Field(None, ge=1, le=1000000, description="value-iteration sweeps at most")
     soc_nodes: int | None = Field(None, ge=3, le=10000, description="nodes of the policy's uniform SOC grid")
+    soc_min: float | None = Field(None, ge=0, le=1, description="lower end of the policy's SOC window (null: "
+                                                                "study.soc_min); below it the controller pays "
+                                                                "a penalty, -")
+    soc_max: float | None = Field(None, ge=0, le=1, description="upper end of the policy's SOC window (null: "
+                                                                "study.soc_max), -")
     current_stride: int | None = Field(None, ge=1, le=1000, description="every n-th current of the case's grid is "
                                                                         "a control of the value iteration")
     terminal_s: float | None = Field(None, gt=0, le=100, description="shortest path: equivalence factor of the "
