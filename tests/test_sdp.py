@@ -134,23 +134,52 @@ def test_bellman_kernel_equals_numpy(seed):
         assert (pol[m][none] == -1).all() and np.allclose(V[m][none], 10.0 + EVc[m][none])
 
 
+def test_policy_evaluation_kernel_equals_numpy():
+    rng = np.random.default_rng(3)
+    n, nu, nx, pad = 4, 5, 7, 4
+    L = rng.random((n, nu, nx))
+    pol = rng.integers(-1, nu, (n, nx))
+    shift = rng.uniform(-1.5, 1.5, nu)
+    off = np.floor(shift).astype(np.int64)
+    wt = shift - off
+    EVc = rng.random((n, nx))
+    EV = np.concatenate([np.repeat(EVc[:, :1], pad, 1), EVc, np.repeat(EVc[:, -1:], pad, 1)], axis=1)
+    V = np.empty((n, nx))
+    S.evaluate(L, EV, off, wt, pad, 10.0, pol, V)
+    grid = np.arange(-pad, nx + pad)
+    for m in range(n):
+        for i in range(nx):
+            j = pol[m, i]
+            ref = 10.0 + EVc[m, i] if j < 0 else L[m, j, i] + np.interp(i + shift[j], grid, EV[m])
+            assert V[m, i] == pytest.approx(ref, rel=1e-13)
+
+
 # --------------------------------------------------------------------------- against the DP
-def test_value_iteration_converges_to_a_stationary_policy(head):
-    case, _ = head
-    opts = S.SdpOptions(gamma=0.99, tol=1e-9, **SMALL)
-    spec = MarkovSpec(speed_edges_mps=(0.5, 3.0, 6.0, 9.0), demand_edges_W=tuple(np.arange(-100e3, 200e3, 25e3)))
-    pol = S.train_sdp([case], spec, opts)
+HEAD_SPEC = MarkovSpec(speed_edges_mps=(0.5, 3.0, 6.0, 9.0), demand_edges_W=tuple(np.arange(-100e3, 200e3, 25e3)))
+
+
+@pytest.mark.parametrize("variant", ["discounted", "shortest_path"])
+def test_value_iteration_converges_to_a_stationary_policy(head, variant):
+    case, opt = head
+    kw = dict(variant=variant, gamma=0.99 if variant == "discounted" else 1.0, tol=1e-9, **SMALL)
+    opts = S.SdpOptions(method="value", **kw)
+    pol = S.train_sdp([case], HEAD_SPEC, opts, optima=[opt])
     assert pol.converged and pol.change < opts.tol and pol.iterations < opts.max_iter
     # one more sweep from the converged J: the same policy, a change below tol
     grid = pol.soc_grid
     L = S.stage_cost_table([case], pol.chain, grid, 1)
-    again = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(gamma=0.99, max_iter=1, **SMALL), J0=pol.J)
-    assert again.change < opts.tol
+    phi = S.terminal_cost(case.vehicle, grid, 0.85, pol.terminal_s) if variant == "shortest_path" else None
+    again = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(method="value", **kw | {"tol": 1.0}), phi,
+                              J0=pol.J)
+    assert again.change < opts.tol and again.iterations == 1
     assert (again.policy == pol.policy).all()
-    # McQueen-Porteus extrapolation changes the sweeps, not the policy
-    plain = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(gamma=0.99, tol=1e-9, extrapolate=False,
-                                                                          **SMALL))
-    assert plain.iterations > pol.iterations and (plain.policy == pol.policy).all()
+    # the extrapolation of the slowest mode and modified policy iteration change the sweeps, not the policy
+    plain = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(method="value", extrapolate=False, **kw), phi)
+    assert plain.converged and plain.iterations > pol.iterations and (plain.policy == pol.policy).all()
+    mpi = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(method="policy", eval_sweeps=10, **kw), phi)
+    assert mpi.converged and mpi.iterations < pol.iterations and mpi.evaluation_sweeps > 0
+    assert (mpi.policy == pol.policy).all()
+    assert np.abs(mpi.J - pol.J).max() < 1e-5
 
 
 def test_repeated_cycle_chain_gives_the_dp_cost(head):
@@ -158,7 +187,8 @@ def test_repeated_cycle_chain_gives_the_dp_cost(head):
     again and again), gamma 0.999: the SDP controller's SOC-corrected fuel on the cycle is
     within 0.5 % of the DP optimum."""
     case, opt = head
-    pol = S.train_sdp([case], chain=MarkovChain.cyclic(case), options=S.SdpOptions(gamma=0.999, tol=1e-6, **SMALL))
+    pol = S.train_sdp([case], chain=MarkovChain.cyclic(case),
+                      options=S.SdpOptions(variant="discounted", gamma=0.999, tol=1e-6, **SMALL))
     assert pol.converged
     row, _ = opt.row(simulate(pol.controller(), case))
     assert abs(row["gap_to_optimum_pct"]) < 0.5
@@ -170,7 +200,7 @@ def test_shortest_path_on_the_cycle_chain_is_the_dp(head):
     (SOC_0, first step) the DP optimum within 0.2 %, and its currents on the DP's SOC trajectory
     the DP's within one current step (10 A) at >= 80 % of the steps (the others near-ties)."""
     case, opt = head
-    opts = S.SdpOptions(variant="shortest_path", gamma=1.0, tol=1e-12, **SMALL)
+    opts = S.SdpOptions(variant="shortest_path", gamma=1.0, tol=1e-12, method="value", **SMALL)
     pol = S.train_sdp([case], chain=MarkovChain.cyclic(case, repeat=False), options=opts, optima=[opt])
     assert pol.converged and pol.iterations == case.n_steps + 1
     assert pol.terminal_s == pytest.approx(opt.s_initial)
@@ -185,7 +215,7 @@ def test_shortest_path_on_the_cycle_chain_is_the_dp(head):
 def test_policy_file_round_trip_and_damaged_file(head, tmp_path):
     case, _ = head
     pol = S.train_sdp([case], MarkovSpec(speed_edges_mps=(0.5, 5.0), demand_edges_W=(0.0, 50e3)),
-                      S.SdpOptions(gamma=0.95, **SMALL))
+                      S.SdpOptions(variant="discounted", gamma=0.95, **SMALL))
     f = pol.save(tmp_path / "policy.npz")
     back = S.SdpPolicy.load(f)
     for name in ("soc_grid", "policy", "J", "EV", "shift"):
@@ -205,11 +235,11 @@ def test_policy_file_round_trip_and_damaged_file(head, tmp_path):
 
 
 @pytest.mark.parametrize("kw, key", [
-    ({"gamma": 0.0}, "sdp.gamma"), ({"gamma": 1.5}, "sdp.gamma"), ({"gamma": 1.0}, "sdp.gamma"),
+    ({"gamma": 0.0}, "sdp.gamma"), ({"gamma": 1.5}, "sdp.gamma"), ({"gamma": 1.0, "variant": "discounted"}, "sdp.gamma"),
     ({"gamma": float("nan")}, "sdp.gamma"), ({"variant": "average"}, "sdp.variant"), ({"tol": 0.0}, "sdp.tol"),
     ({"max_iter": 0}, "sdp.max_iter"), ({"soc_nodes": 2}, "sdp.soc_nodes"), ({"soc_min": 1.2}, "sdp.soc_min"),
     ({"soc_min": 0.9, "soc_max": 0.8}, "sdp.soc_min"), ({"current_stride": 0}, "sdp.current_stride"),
-    ({"terminal_s": -1.0}, "sdp.terminal_s"),
+    ({"terminal_s": -1.0}, "sdp.terminal_s"), ({"method": "newton"}, "sdp.method"), ({"eval_sweeps": 0}, "sdp.eval_sweeps"),
 ])
 def test_bad_options_name_the_key(kw, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

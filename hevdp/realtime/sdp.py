@@ -55,6 +55,8 @@ from .store import load_npz, save_npz
 
 VARIANTS = ("discounted", "shortest_path")
 MODES = ("lookahead", "table")
+METHODS = ("value", "policy")
+DEFAULT_GAMMA = {"shortest_path": 1.0, "discounted": 0.9995}
 
 
 # --------------------------------------------------------------------------- options
@@ -62,16 +64,16 @@ MODES = ("lookahead", "table")
 class SdpOptions:
     """Settings of ``train_sdp``; every one validated (``ConfigError`` naming ``key.<field>``).
 
-    variant: "discounted" or "shortest_path"; gamma: discount in (0, 1] (1 only with
-    shortest_path); tol: sup-norm change of J that ends the iteration, l; max_iter: sweeps at
+    variant: "shortest_path" or "discounted"; gamma: discount in (0, 1] (1 only with
+    shortest_path; None: 1 for shortest_path, 0.9995 for discounted); tol: sup-norm change of J that ends the iteration, l; max_iter: sweeps at
     most; soc_nodes: nodes of the uniform SOC grid; soc_min, soc_max: its window (None: the
     case's); current_stride: every n-th current of the case's grid is a control of the
     iteration; terminal_s: equivalence factor of the charge-balance cost (shortest_path; None:
     the mean of the training cycles' DP price s(0), ``causal.optimum``); infeasible_cost_L: the
     cost of a node with no admissible current, l."""
 
-    variant: str = "discounted"
-    gamma: float = 0.995
+    variant: str = "shortest_path"
+    gamma: float | None = None
     tol: float = 1e-6
     max_iter: int = 20000
     soc_nodes: int = 101
@@ -82,12 +84,16 @@ class SdpOptions:
     infeasible_cost_L: float = 10.0
     extrapolate: bool = True
     peak_feasible: bool = True
+    method: str = "policy"
+    eval_sweeps: int = 20
     key: str = field(default="sdp", compare=False)
 
     def __post_init__(self):
         k = self.key
         if self.variant not in VARIANTS:
             raise ConfigError(f"{k}.variant: expected one of {', '.join(VARIANTS)}, got {self.variant!r}")
+        if self.gamma is None:
+            object.__setattr__(self, "gamma", DEFAULT_GAMMA[self.variant])
         g = _number(self.gamma, f"{k}.gamma")
         if not 0.0 < g <= 1.0:
             raise ConfigError(f"{k}.gamma: the discount factor must lie in (0, 1], got {g}")
@@ -97,6 +103,9 @@ class SdpOptions:
         if not _number(self.tol, f"{k}.tol") > 0:
             raise ConfigError(f"{k}.tol: must be > 0 (l), got {self.tol}")
         _count(self.max_iter, f"{k}.max_iter", 1)
+        if self.method not in METHODS:
+            raise ConfigError(f"{k}.method: expected one of {', '.join(METHODS)}, got {self.method!r}")
+        _count(self.eval_sweeps, f"{k}.eval_sweeps", 1)
         _count(self.soc_nodes, f"{k}.soc_nodes", 3)
         _count(self.current_stride, f"{k}.current_stride", 1)
         for name in ("soc_min", "soc_max"):
@@ -181,6 +190,22 @@ def bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, V, pol):
             pol[m, i] = arg[i]
 
 
+@njit(cache=True)
+def evaluate(L, EV, off, wt, pad, none_cost, pol, V):
+    """One sweep of the fixed policy ``pol`` (policy evaluation): V[m, i] = L[m, j, i] +
+    EV[m, x_i + dSOC_j] with j = pol[m, i]; the penalty step where j is -1 (as ``bellman``)."""
+    n_m, n_x = V.shape
+    for m in range(n_m):
+        e = EV[m]
+        for i in range(n_x):
+            j = pol[m, i]
+            if j < 0:
+                V[m, i] = none_cost + e[pad + i]
+            else:
+                o = pad + off[j] + i
+                V[m, i] = L[m, j, i] + e[o] + wt[j] * (e[o + 1] - e[o])
+
+
 # --------------------------------------------------------------------------- training
 def stage_cost_table(cases, chain: MarkovChain, soc_grid: np.ndarray, stride: int, peak: bool = True) -> np.ndarray:
     """L[m, j, i]: the stage cost (l) of current j (every ``stride``-th of the case grid) from
@@ -218,7 +243,8 @@ def stage_cost_table(cases, chain: MarkovChain, soc_grid: np.ndarray, stride: in
 class Iteration:
     """The outcome of ``value_iteration``: J (n_m, n_x), the policy (n_m, n_x; -1: none
     admissible), the expected continuation EV (n_m, n_x: gamma times the expectation of eq.
-    4.11's second term, at the grid nodes), sweeps run, the last sup-norm change, converged."""
+    4.11's second term, at the grid nodes), Bellman sweeps run, the last one's sup-norm change,
+    converged; evaluation_sweeps: the sweeps of a fixed policy between them (method "policy")."""
 
     J: np.ndarray
     policy: np.ndarray
@@ -226,6 +252,7 @@ class Iteration:
     iterations: int
     change: float
     converged: bool
+    evaluation_sweeps: int = 0
 
 
 def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions, phi=None, J0=None) -> Iteration:
@@ -258,6 +285,8 @@ def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions,
     args = (chain.indptr, chain.indices, chain.probs)
     change, it, none_cost = np.inf, 0, float(options.infeasible_cost_L)
     slow = _slow_mode(chain, cont, g, options) if options.extrapolate else None
+    evals = options.eval_sweeps if options.method == "policy" else 0
+    n_eval = 0
     while it < options.max_iter:
         expectation(*args, J, cont, stop, phi, pad, EV)
         bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, Jn, pol)
@@ -269,9 +298,16 @@ def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions,
         it += 1
         if change < options.tol:
             break
+        for _ in range(evals):   # modified policy iteration: sweeps of the policy alone
+            expectation(*args, J, cont, stop, phi, pad, EV)
+            evaluate(L, EV, off, wt, pad, none_cost, pol, Jn)
+            if slow is not None:
+                Jn += slow(Jn - J)
+            J, Jn = Jn, J
+            n_eval += 1
     expectation(*args, J, cont, stop, phi, pad, EV)
     return Iteration(J=J, policy=pol, EV=EV[:, pad:pad + n_x].copy(), iterations=it, change=change,
-                     converged=change < options.tol)
+                     converged=change < options.tol, evaluation_sweeps=n_eval)
 
 
 def _slow_mode(chain: MarkovChain, cont: np.ndarray, g: float, options: SdpOptions):
@@ -366,7 +402,8 @@ def train_sdp(train_cases, spec: MarkovSpec | None = None, options: SdpOptions |
     return SdpPolicy(soc_grid=soc_grid, controls_A=currents[::stride].copy(), currents_A=currents,
                      shift=shift_all, policy=res.policy, J=res.J, EV=res.EV, chain=chain, options=options,
                      training_cycles=[c.name for c in cases], training_s=time.perf_counter() - t0, iteration_s=t_iter,
-                     iterations=res.iterations, change=res.change, converged=res.converged,
+                     iterations=res.iterations, evaluation_sweeps=res.evaluation_sweeps, change=res.change,
+                     converged=res.converged,
                      architecture=first.architecture.name, dt_s=float(first.dt_s), soc_target=float(ctx.soc_target),
                      terminal_s=float(s))
 
@@ -385,7 +422,8 @@ class SdpPolicy:
     controller's next-SOC); policy (n_m, n_x): index into controls_A (-1: none admissible);
     J: the cost-to-go (l); EV: the expected continuation at each node (l); chain; options;
     training_cycles, training_s (s: chain, stage costs and iteration), iteration_s (s: the value
-    iteration alone), iterations, change (the last sup-norm change, l)."""
+    iteration alone), iterations (Bellman sweeps), evaluation_sweeps (policy sweeps between
+    them), change (the last Bellman sweep's sup-norm change, l)."""
 
     soc_grid: np.ndarray
     controls_A: np.ndarray
@@ -400,6 +438,7 @@ class SdpPolicy:
     training_s: float
     iteration_s: float
     iterations: int
+    evaluation_sweeps: int
     change: float
     converged: bool
     architecture: str
@@ -452,7 +491,8 @@ class SdpPolicy:
         arrays = {n: getattr(self, n) for n in _ARRAYS} | {f"chain_{n}": getattr(self.chain, n) for n in _CHAIN_ARRAYS}
         spec = self.chain.spec
         meta = {"options": asdict(self.options), "training_cycles": list(self.training_cycles),
-                "training_s": self.training_s, "iteration_s": self.iteration_s, "iterations": self.iterations, "change": self.change,
+                "training_s": self.training_s, "iteration_s": self.iteration_s, "iterations": self.iterations,
+                "evaluation_sweeps": self.evaluation_sweeps, "change": self.change,
                 "converged": self.converged, "architecture": self.architecture, "dt_s": self.dt_s,
                 "soc_target": self.soc_target, "terminal_s": self.terminal_s,
                 "soc_window": [float(self.soc_grid[0]), float(self.soc_grid[-1])], "soc_nodes": int(self.soc_grid.size),
@@ -476,7 +516,7 @@ class SdpPolicy:
             pol = cls(**{n: arrays[n] for n in _ARRAYS}, chain=chain, options=SdpOptions(**meta["options"]),
                       training_cycles=list(meta["training_cycles"]), training_s=float(meta["training_s"]),
                       iteration_s=float(meta["iteration_s"]),
-                      iterations=int(meta["iterations"]), change=float(meta["change"]),
+                      iterations=int(meta["iterations"]), evaluation_sweeps=int(meta["evaluation_sweeps"]), change=float(meta["change"]),
                       converged=bool(meta["converged"]), architecture=str(meta["architecture"]),
                       dt_s=float(meta["dt_s"]), soc_target=float(meta["soc_target"]),
                       terminal_s=float(meta["terminal_s"]))
