@@ -83,28 +83,36 @@ def test_unseen_cell_maps_to_the_nearest_state():
 
 
 # --------------------------------------------------------------------------- kernels
-def _random_chain(rng, n):
-    P = rng.random((n, n)) * (rng.random((n, n)) < 0.4)
-    P[np.arange(n), rng.integers(0, n, n)] += 0.1      # every row has an entry
-    P /= P.sum(axis=1, keepdims=True)
-    nz = P > 0
-    indptr = np.concatenate([[0], np.cumsum(nz.sum(axis=1))]).astype(np.int64)
+def _csr(A):
+    nz = A > 0
     r, c = np.nonzero(nz)
-    return P, indptr, c.astype(np.int64), P[r, c]
+    return np.concatenate([[0], np.cumsum(nz.sum(axis=1))]).astype(np.int64), c.astype(np.int64), A[r, c]
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_expectation_kernel_equals_numpy(seed):
+    """P = C + diag(beta) G[group] on random small problems: the kernel against cont (P V) +
+    stop phi in NumPy, and against the dense P of a fitted chain."""
     rng = np.random.default_rng(seed)
-    n, nx, pad = 7, 9, 3
-    P, indptr, idx, probs = _random_chain(rng, n)
+    n, nx, pad, ng = 7, 9, 3, 3
+    C = rng.random((n, n)) * (rng.random((n, n)) < 0.4)
+    G = rng.random((ng, n)) * (rng.random((ng, n)) < 0.6)
+    group, beta = rng.integers(0, ng, n), rng.random(n)
+    P = C + beta[:, None] * G[group]
     V = rng.random((n, nx))
     cont, stop, phi = rng.random(n), rng.random(n), rng.random(nx)
     out = np.full((n, nx + 2 * pad), np.nan)
-    S.expectation(indptr, idx, probs, V, cont, stop, phi, pad, out)
+    S.expectation(*_csr(C), group, beta, *_csr(G), V, cont, stop, phi, pad, np.empty((ng, nx)), out)
     ref = cont[:, None] * (P @ V) + stop[:, None] * phi[None, :]
     assert np.allclose(out[:, pad:pad + nx], ref, rtol=1e-13, atol=1e-14)
     assert np.allclose(out[:, :pad], ref[:, :1]) and np.allclose(out[:, pad + nx:], ref[:, -1:])
+    ch = MarkovChain.from_signals(*_signals(), SPEC)
+    V = rng.random((ch.n_states, nx))
+    one, zero = np.ones(ch.n_states), np.zeros(ch.n_states)
+    out = np.empty((ch.n_states, nx + 2 * pad))
+    S.expectation(ch.indptr, ch.indices, ch.probs, ch.group, ch.beta, ch.g_indptr, ch.g_indices, ch.g_probs, V, one,
+                  zero, phi, pad, np.empty((ch.g_indptr.size - 1, nx)), out)
+    assert np.allclose(out[:, pad:pad + nx], ch.dense() @ V, rtol=1e-13)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -221,7 +229,7 @@ def test_policy_file_round_trip_and_damaged_file(head, tmp_path):
     for name in ("soc_grid", "policy", "J", "EV", "shift"):
         assert np.array_equal(getattr(back, name), getattr(pol, name))
     assert back.training_cycles == pol.training_cycles and back.options == pol.options
-    assert back.chain.spec == pol.chain.spec and np.array_equal(back.chain.probs, pol.chain.probs)
+    assert back.chain.spec == pol.chain.spec and np.array_equal(back.chain.dense(), pol.chain.dense())
     a, b = simulate(pol.controller(), case), simulate(back.controller(), case)
     assert np.array_equal(a.control, b.control)
     assert back.cost_to_go(0.85, 1) == pol.cost_to_go(0.85, 1) and pol.nbytes > 0

@@ -10,6 +10,8 @@ are counted.
   spread over the states of the same or an adjacent speed bin in proportion to their visits
   (a bus does not change its speed by more than one bin in a time step, so no probability goes
   where it cannot): ``P[m] = (c[m] + alpha q[m]) / (sum c[m] + alpha)``. Every row sums to 1.
+  Stored as the counted part plus the prior of each speed bin (one per bin, shared by its
+  states), so that the expectation reads the counted transitions and one prior row per state.
   A state with no counted successor (only visited at a cycle's last step) gets ``q[m]`` alone.
 * **Key-off** ``p_end[m]``: the share of the visits to m that were the last step of a training
   cycle (the shortest-path variant's terminal transition, Tate, Grizzle and Peng).
@@ -96,7 +98,10 @@ class MarkovChain:
     """A fitted chain (``fit``) or the deterministic chain of one cycle (``cyclic``).
 
     cells (n,): flat cell of each state (binned chains; -1 for a cyclic chain's steps);
-    indptr, indices, probs: the transition matrix P in CSR form (rows sum to 1);
+    P = C + diag(beta) G[group] (rows sum to 1; ``dense``): indptr, indices, probs the counted
+    part C in CSR form (c[m] / (sum c[m] + alpha)); group (n,) the speed-bin group of each state,
+    beta (n,) the weight of its smoothing prior; g_indptr, g_indices, g_probs the prior q of each
+    group in CSR form (one row per group: the expectation computes each group's once);
     p_end (n,): key-off probability after a step in each state;
     visits (n,): training steps in each state; rep_case, rep_step (n,): the representative
     training step (index into the training cases, step); rep_speed_mps, rep_demand_W (n,);
@@ -108,6 +113,11 @@ class MarkovChain:
     indptr: np.ndarray
     indices: np.ndarray
     probs: np.ndarray
+    group: np.ndarray
+    beta: np.ndarray
+    g_indptr: np.ndarray
+    g_indices: np.ndarray
+    g_probs: np.ndarray
     p_end: np.ndarray
     visits: np.ndarray
     rep_case: np.ndarray
@@ -131,9 +141,14 @@ class MarkovChain:
         """P as a dense (n, n) array."""
         n = self.n_states
         P = np.zeros((n, n))
+        G = np.zeros((self.g_indptr.size - 1, n))
+        for g in range(G.shape[0]):
+            a, b = self.g_indptr[g], self.g_indptr[g + 1]
+            G[g, self.g_indices[a:b]] = self.g_probs[a:b]
         for m in range(n):
             a, b = self.indptr[m], self.indptr[m + 1]
-            P[m, self.indices[a:b]] = self.probs[a:b]
+            P[m, self.indices[a:b]] += self.probs[a:b]
+            P[m] += self.beta[m] * G[self.group[m]]
         return P
 
     # ---- run time
@@ -184,16 +199,20 @@ class MarkovChain:
             np.add.at(visits, s, 1.0)
             np.add.at(counts, (s[:-1], s[1:]), 1.0)
             ends[s[-1]] += 1.0
-        # the prior q of a row: the states of the same or an adjacent speed bin, by visits
+        # the prior q of a row: the states of the same or an adjacent speed bin, by visits (one
+        # per speed bin: a group)
         sbin = cells // spec.n_demand
-        near = np.abs(sbin[:, None] - sbin[None, :]) <= 1
-        q = near * visits[None, :]
+        bins, group = np.unique(sbin, return_inverse=True)
+        q = (np.abs(bins[:, None] - sbin[None, :]) <= 1) * visits[None, :]
         q /= q.sum(axis=1, keepdims=True)
         alpha = float(spec.smoothing)
         rows = counts.sum(axis=1)
-        P = np.where(rows[:, None] > 0, (counts + alpha * q) / np.maximum(rows + alpha, 1e-300)[:, None], q)
-        P /= P.sum(axis=1, keepdims=True)
-        indptr, indices, probs = _csr(P)
+        has = rows > 0
+        C = np.zeros_like(counts)
+        C[has] = counts[has] / (rows[has] + alpha)[:, None]
+        beta = np.where(has, alpha / np.maximum(rows + alpha, 1e-300), 1.0)
+        indptr, indices, probs = _csr(C)
+        g_indptr, g_indices, g_probs = _csr(q)
         # representatives: the step nearest the state's mean, in bin widths
         wv, wd = spec.widths()
         v_all = np.concatenate([np.asarray(s, dtype=float) for s in speeds])
@@ -209,7 +228,9 @@ class MarkovChain:
             rep[m] = idx[int(np.argmin(dist))]
             peak[m] = idx[int(np.argmax(d_all[idx]))]
         nearest = _nearest(cells, spec)
-        return cls(cells=cells.astype(np.int64), indptr=indptr, indices=indices, probs=probs, p_end=ends / visits,
+        return cls(cells=cells.astype(np.int64), indptr=indptr, indices=indices, probs=probs,
+                   group=group.astype(np.int64), beta=beta, g_indptr=g_indptr, g_indices=g_indices, g_probs=g_probs,
+                   p_end=ends / visits,
                    visits=visits, rep_case=case_all[rep].astype(np.int64), rep_step=step_all[rep].astype(np.int64),
                    rep_speed_mps=v_all[rep], rep_demand_W=d_all[rep], peak_case=case_all[peak].astype(np.int64),
                    peak_step=step_all[peak].astype(np.int64), nearest=nearest, spec=spec)
@@ -225,7 +246,9 @@ class MarkovChain:
         if not repeat:
             p_end[-1] = 1.0
         return cls(cells=np.full(N, -1, dtype=np.int64), indptr=np.arange(N + 1, dtype=np.int64),
-                   indices=nxt.astype(np.int64), probs=np.ones(N), p_end=p_end, visits=np.ones(N),
+                   indices=nxt.astype(np.int64), probs=np.ones(N), group=np.zeros(N, dtype=np.int64),
+                   beta=np.zeros(N), g_indptr=np.zeros(2, dtype=np.int64), g_indices=np.zeros(0, dtype=np.int64),
+                   g_probs=np.zeros(0), p_end=p_end, visits=np.ones(N),
                    rep_case=np.zeros(N, dtype=np.int64), rep_step=np.arange(N, dtype=np.int64),
                    rep_speed_mps=np.asarray(case.speed_mps, dtype=float)[:N].copy(),
                    rep_demand_W=np.asarray(case.demand_W, dtype=float)[:N].copy(),

@@ -134,16 +134,27 @@ def _count(v, key: str, least: int) -> int:
 
 # --------------------------------------------------------------------------- kernels
 @njit(cache=True)
-def expectation(indptr, indices, probs, V, cont, stop, phi, pad, out):
-    """out[m, pad + i] = cont[m] sum_k probs[k] V[indices[k], i] + stop[m] phi[i] over the
-    row m of the CSR matrix (indptr, indices, probs); the ``pad`` entries on either side repeat
-    the edge values (the Bellman sweep reads them branch-free). V (n_m, n_x), out (n_m, n_x +
-    2 pad)."""
+def expectation(indptr, indices, probs, group, beta, g_indptr, g_indices, g_probs, V, cont, stop, phi, pad, Q, out):
+    """out[m, pad + i] = cont[m] (P V)[m, i] + stop[m] phi[i], P = C + diag(beta) G[group]
+    (``MarkovChain``: the counted part C in CSR form (indptr, indices, probs), the prior G of
+    each group in CSR form (g_*), computed once per group into Q (n_groups, n_x)); the ``pad``
+    entries on either side of a row repeat its edge values (the Bellman sweep reads them
+    branch-free). V (n_m, n_x), out (n_m, n_x + 2 pad)."""
     n_m, n_x = V.shape
+    for g in range(g_indptr.size - 1):
+        q = Q[g]
+        q[:] = 0.0
+        for k in range(g_indptr[g], g_indptr[g + 1]):
+            p = g_probs[k]
+            src = V[g_indices[k]]
+            for i in range(n_x):
+                q[i] += p * src[i]
     for m in range(n_m):
         row = out[m]
+        b = beta[m]
+        q = Q[group[m]]
         for i in range(n_x):
-            row[pad + i] = 0.0
+            row[pad + i] = b * q[i]
         for k in range(indptr[m], indptr[m + 1]):
             p = probs[k]
             src = V[indices[k]]
@@ -282,13 +293,15 @@ def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions,
     Jn = np.empty_like(J)
     pol = np.empty((n_m, n_x), dtype=np.int64)
     EV = np.empty((n_m, n_x + 2 * pad))
-    args = (chain.indptr, chain.indices, chain.probs)
+    args = (chain.indptr, chain.indices, chain.probs, chain.group, chain.beta, chain.g_indptr, chain.g_indices,
+            chain.g_probs)
+    Q = np.empty((max(chain.g_indptr.size - 1, 1), n_x))
     change, it, none_cost = np.inf, 0, float(options.infeasible_cost_L)
     slow = _slow_mode(chain, cont, g, options) if options.extrapolate else None
     evals = options.eval_sweeps if options.method == "policy" else 0
     n_eval = 0
     while it < options.max_iter:
-        expectation(*args, J, cont, stop, phi, pad, EV)
+        expectation(*args, J, cont, stop, phi, pad, Q, EV)
         bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, Jn, pol)
         d = Jn - J
         change = float(np.max(np.abs(d)))
@@ -299,13 +312,13 @@ def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions,
         if change < options.tol:
             break
         for _ in range(evals):   # modified policy iteration: sweeps of the policy alone
-            expectation(*args, J, cont, stop, phi, pad, EV)
+            expectation(*args, J, cont, stop, phi, pad, Q, EV)
             evaluate(L, EV, off, wt, pad, none_cost, pol, Jn)
             if slow is not None:
                 Jn += slow(Jn - J)
             J, Jn = Jn, J
             n_eval += 1
-    expectation(*args, J, cont, stop, phi, pad, EV)
+    expectation(*args, J, cont, stop, phi, pad, Q, EV)
     return Iteration(J=J, policy=pol, EV=EV[:, pad:pad + n_x].copy(), iterations=it, change=change,
                      converged=change < options.tol, evaluation_sweeps=n_eval)
 
@@ -409,7 +422,7 @@ def train_sdp(train_cases, spec: MarkovSpec | None = None, options: SdpOptions |
 
 
 # --------------------------------------------------------------------------- the policy
-_CHAIN_ARRAYS = ("cells", "indptr", "indices", "probs", "p_end", "visits", "rep_case", "rep_step", "rep_speed_mps",
+_CHAIN_ARRAYS = ("cells", "indptr", "indices", "probs", "group", "beta", "g_indptr", "g_indices", "g_probs", "p_end", "visits", "rep_case", "rep_step", "rep_speed_mps",
                  "rep_demand_W", "peak_case", "peak_step", "nearest")
 _ARRAYS = ("soc_grid", "controls_A", "currents_A", "shift", "policy", "J", "EV")
 KIND = "hevdp SDP policy"
