@@ -271,3 +271,25 @@ def test_empty_training_set_names_the_key():
         S.train_sdp([])
     with pytest.raises(ConfigError, match=r"sdp\.markov"):
         MarkovChain.fit([])
+
+
+@pytest.mark.parametrize("arch, config", [("fuelcell", "configs/causal_fuelcell.yaml"),
+                                          ("parallel", "configs/causal_parallel.yaml")])
+def test_other_buses_through_their_stage_kernels(arch, config, tmp_path):
+    """The fuel-cell and parallel buses: their stage kernels give the stage costs; the policy
+    trained on the 120 s head drives it within 1 % of its DP optimum."""
+    p = braunschweig_head(120, tmp_path)
+    ls = hevdp.load_scenario(ROOT / config, COARSE | {"cycle.name": str(p)})
+    case = make_case(ls.scenario, ls.base_dir)
+    opt = Optimum(case)
+    pol = S.train_sdp([case], HEAD_SPEC, S.SdpOptions(**SMALL), optima=[opt])
+    assert pol.architecture == arch and pol.converged
+    row, _ = opt.row(simulate(pol.controller(), case))
+    assert abs(row["gap_to_optimum_pct"]) < 1.0
+    with pytest.raises(InputError, match="trained on a"):
+        simulate(pol.controller(), _head_series(tmp_path))
+
+
+def _head_series(folder):
+    ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": str(braunschweig_head(120, folder))})
+    return make_case(ls.scenario, ls.base_dir)
