@@ -41,7 +41,11 @@ def main(argv=None) -> int:
     ap.add_argument("--soc-window", type=float, default=0.05)
     ap.add_argument("--current-stride", type=int, default=1)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "mpc_horizon.json")
+    ap.add_argument("--table", action="store_true", help="only print the table of the runs in --out")
     args = ap.parse_args(argv)
+    if args.table:
+        print(pivot(json.loads(args.out.read_text())))
+        return 0
 
     import numpy as np
 
@@ -111,12 +115,30 @@ def main(argv=None) -> int:
                 run(name, label, H, mpc, lambda m=mpc, s=s: {
                     "s": float(np.nanmean(s)), "soc_nodes": m.n, "fallbacks": m.fallbacks, "ecms_steps": m.ecms_steps})
     print()
-    print("| cycle | strategy | H (s) | gap (%) | SOC_N | step mean (ms) | step p95 (ms) | run (s) | load |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for r in sorted(done, key=lambda r: (r["cycle"], r["strategy"], r["horizon_s"])):
-        print(f"| {r['cycle']} | {r['strategy']} | {r['horizon_s']:g} | {r['gap_pct']:.2f} | {r['soc_final']:.4f} | "
-              f"{1e3 * r['step_mean_s']:.2f} | {1e3 * r['step_p95_s']:.2f} | {r['run_s']:.0f} | {r['load']:.1f} |")
+    print(pivot(done))
     return 0
+
+
+def pivot(rows) -> str:
+    """Markdown: per cycle and strategy the gap (%) and the mean per-step time (ms) at each
+    horizon; the horizon-free strategies (ECMS, rules) in the first column."""
+    hs = sorted({r["horizon_s"] for r in rows if r["horizon_s"] > 0})
+    head = "| cycle | strategy | " + " | ".join(["no horizon"] + [f"H = {h:g} s" for h in hs]) + " |"
+    lines = [head, "|" + "---|" * (3 + len(hs))]
+    order = ["ecms", "dp_rules", "mpc_preview_dp_price", "mpc_preview", "mpc_constant_speed"]
+    for cyc in sorted({r["cycle"] for r in rows}):
+        for strat in order + sorted({r["strategy"] for r in rows} - set(order)):
+            got = {r["horizon_s"]: r for r in rows if r["cycle"] == cyc and r["strategy"] == strat}
+            if not got:
+                continue
+
+            def cell(r):
+                if r is None:
+                    return "-"
+                return f"{r['gap_pct']:.2f} % ({1e3 * r['step_mean_s']:.1f} ms, SOC_N {r['soc_final']:.3f})"
+            lines.append(f"| {cyc} | {strat} | " + " | ".join([cell(got.get(0.0))] + [cell(got.get(h)) for h in hs])
+                         + " |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -66,6 +66,23 @@ def test_constant_speed_forecast_sees_no_future(tmp_path):
     assert not np.array_equal(runs[0].control_index, runs[1].control_index)
 
 
+def test_callable_terminal_of_the_equivalence_price_decides_alike(tmp_path):
+    """terminal(soc, obs) returning s (E(SOC_target) - E(soc)) / (rho H_LV) is the
+    equivalence-factor terminal; twice that price decides otherwise."""
+    from hevdp.causal.strategies import battery_energy_J, fuel_power_per_L
+
+    case = head_case(tmp_path, 60)
+    bus, s = case.vehicle, 2.5
+    ref = float(battery_energy_J(bus, np.array([case.problem.x_final]))[0])
+
+    def price(factor):
+        return lambda soc, obs: factor * (ref - battery_energy_J(bus, soc)) / fuel_power_per_L(bus)
+    runs = [simulate(MpcController(20, **kw).bind(case), case).control_index
+            for kw in ({"equivalence_factor": s}, {"terminal": price(s)}, {"terminal": price(2 * s)})]
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
+
+
 def test_markov_forecast_of_the_cycle_itself_is_the_preview(tmp_path):
     """The deterministic chain of the case (each step's one successor the next) forecasts the
     cycle exactly: the same decisions as the preview."""
