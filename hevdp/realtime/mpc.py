@@ -12,7 +12,8 @@ case's DP problem (model, stage cost, current grid, SOC increments: the stage co
 simulator applies), called on the horizon's slice of the problem's arrays with a preallocated
 cost-to-go array. The horizon's SOC grid is a window of ``soc_window`` around the present SOC
 (the whole SOC range when None), narrowed to the states the horizon can reach at the
-grid's largest currents, with spacing ``soc_step``; ``current_stride`` takes every n-th
+grid's largest currents, with spacing ``soc_step`` (the series and fuel-cell buses: the
+currents tried per stage narrowed to those admissible at the window's open-circuit voltages); ``current_stride`` takes every n-th
 current of the grid.
 
 Forecasts of the demand over stages 1 .. H - 1 of the horizon (stage 0 is the present, known
@@ -167,6 +168,10 @@ class MpcController:
             c.s_per_step = hold_nan(s[:c.N], fill)
         else:
             c.s_per_step = None
+        from ..vehicles.series import dp_model as sd
+
+        # the control ranges of the SOC window: the series and fuel-cell buses' range function
+        c.narrow = p.model is sd.SOC and width < c.hi - c.lo
         if self.forecast != "preview":
             c._forecast_tables(case)
         return c
@@ -206,14 +211,25 @@ class MpcController:
         self.rows = np.repeat(np.arange(ch.n_states), np.diff(ch.indptr))
         self.memo = {}
 
-    def _ranges(self, W: np.ndarray) -> np.ndarray:
-        """The control ranges (strided) of exogenous rows ``W`` at any SOC (``soc.admissible_control_range``)."""
+    def _ranges(self, W: np.ndarray, uoc: tuple[float, float] | None = None) -> np.ndarray:
+        """The control ranges (strided) of exogenous rows ``W`` at any SOC, or at the open-circuit
+        voltages ``uoc`` = (lowest, highest) of a SOC window (``soc.admissible_control_range``)."""
         from ..vehicles.soc import admissible_control_range
 
         ocv = np.asarray(self.T.ocv)
-        JR = admissible_control_range(self.U_full, W, float(self.P.r), float(ocv.min()), float(ocv.max()),
+        lo, hi = (float(ocv.min()), float(ocv.max())) if uoc is None else uoc
+        JR = admissible_control_range(self.U_full, W, float(self.P.r), lo, hi,
                                       float(source_of(self.case.vehicle).max_power_W), float(self.P.surplus))
         return _strided_range(JR, self.current_stride, self.U.size)
+
+    def _window_ranges(self, W: np.ndarray, JR: np.ndarray, g0: float) -> np.ndarray:
+        """``JR`` narrowed to the currents that can be admissible from the horizon's SOC window
+        [g0, g0 + width] (its OCV range; the engine's ``control_range_fn`` of an IDP tube)."""
+        from ..vehicles.soc import ocv_window
+
+        a, b = ocv_window(np.asarray(self.T.ocv), g0, g0 + self.width)
+        R = self._ranges(W, (float(a), float(b)))
+        return np.column_stack([np.maximum(JR[:, 0], R[:, 0]), np.minimum(JR[:, 1], R[:, 1])])
 
     def _markov_rows(self, m0: int):
         """The expected exogenous rows of the H - 1 steps after a step in state m0 (the
@@ -267,6 +283,8 @@ class MpcController:
         G0 = self.G0[:h + 1]
         G0[:] = g0
         nodes = g0 + self.d * np.arange(self.n)
+        if self.narrow:
+            JR = self._window_ranges(W, JR, g0)
         model = (S, self.U, W, self.nf)
         grid = (G0, self.d, self.n)
         store = (self.Jext[:h + 1], self.BL[:h + 1], self.BH[:h + 1])
