@@ -172,6 +172,13 @@ class MpcController:
 
         # the control ranges of the SOC window: the series and fuel-cell buses' range function
         c.narrow = p.model is sd.SOC and width < c.hi - c.lo
+        if c.narrow:
+            c.ocv = np.ascontiguousarray(c.T.ocv, dtype=float)
+            c.ocv_soc = np.linspace(0.0, 1.0, c.ocv.size)
+            c.ocv_rises = bool(np.all(np.diff(c.ocv) >= 0))
+            c.source_max_W = float(source_of(bus).max_power_W)
+            c.uoc_lo, c.uoc_hi = np.empty(c.H), np.empty(c.H)
+            c.JRw, c.JRn = np.empty((c.H, 2), dtype=np.int64), np.empty((c.H, 2), dtype=np.int64)
         if self.forecast != "preview":
             c._forecast_tables(case)
         return c
@@ -224,12 +231,24 @@ class MpcController:
 
     def _window_ranges(self, W: np.ndarray, JR: np.ndarray, g0: float) -> np.ndarray:
         """``JR`` narrowed to the currents that can be admissible from the horizon's SOC window
-        [g0, g0 + width] (its OCV range; the engine's ``control_range_fn`` of an IDP tube)."""
-        from ..vehicles.soc import ocv_window
+        [g0, g0 + width] (its OCV range, ``soc.ocv_window``; the engine's ``control_range_fn``
+        of an IDP tube), in the controller's buffers (``soc.admissible_current_indices``)."""
+        from ..vehicles.soc import admissible_current_indices, ocv_window
 
-        a, b = ocv_window(np.asarray(self.T.ocv), g0, g0 + self.width)
-        R = self._ranges(W, (float(a), float(b)))
-        return np.column_stack([np.maximum(JR[:, 0], R[:, 0]), np.minimum(JR[:, 1], R[:, 1])])
+        h = W.shape[0]
+        if self.ocv_rises:   # ocv_window's ends of a rising table, without its table grid per call
+            a, b = np.interp(g0, self.ocv_soc, self.ocv), np.interp(g0 + self.width, self.ocv_soc, self.ocv)
+        else:
+            a, b = ocv_window(self.ocv, g0, g0 + self.width)
+        lo, hi, R, out = self.uoc_lo[:h], self.uoc_hi[:h], self.JRw[:h], self.JRn[:h]
+        lo[:], hi[:] = a, b
+        admissible_current_indices(self.U_full, W, float(self.P.r), lo, hi, self.source_max_W, float(self.P.surplus),
+                                   core.empty_range(self.U_full.size), R)
+        if self.current_stride > 1:
+            R = _strided_range(R, self.current_stride, self.U.size)
+        np.maximum(JR[:, 0], R[:, 0], out=out[:, 0])
+        np.minimum(JR[:, 1], R[:, 1], out=out[:, 1])
+        return out
 
     def _markov_rows(self, m0: int):
         """The expected exogenous rows of the H - 1 steps after a step in state m0 (the
