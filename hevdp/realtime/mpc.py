@@ -59,6 +59,7 @@ from ..causal.controller import Context, Observation
 from ..causal.strategies import battery_energy_J, fuel_power_per_L, hold_nan
 from ..dp import core
 from ..errors import ConfigError, InfeasibleError
+from ..vehicles.series import dp_model as sd
 
 FORECASTS = ("preview", "constant_speed", "markov")
 SPEED_TABLE_STEP_MPS = 0.05   # speed resolution of the constant-speed forecast's demand table
@@ -118,21 +119,22 @@ class MpcController:
                 f"{'bound to ' + self.case.name if self.case is not None else 'unbound'})")
 
     # ------------------------------------------------------------------ binding to a case
-    def bind(self, case, soc_step: float | None = None) -> "MpcController":
+    def bind(self, case) -> "MpcController":
         """A copy of this controller for ``case`` (``hevdp.causal.case.CausalCase``): its DP
-        problem's arrays, the horizon's grids and buffers. ``soc_step``: the horizon grid's
-        SOC spacing when the controller has none (default: the scenario's solver.soc_step)."""
+        problem's arrays, the horizon's grids and buffers (a horizon beyond the cycle's end is
+        the rest of the cycle)."""
         w = self.where
         c = copy.copy(self)
         c.case = case
         p = case.problem
         dt = case.dt_s
         c.N = p.n_stages
-        c.H = max(1, int(round(self.horizon_s / dt)))
-        if abs(c.H * dt - self.horizon_s) > 1e-9 * max(1.0, self.horizon_s):
+        steps = max(1, int(round(self.horizon_s / dt)))
+        if abs(steps * dt - self.horizon_s) > 1e-9 * max(1.0, self.horizon_s):
             raise ConfigError(f"{w}horizon_s: {self.horizon_s:g} s is not a whole number of time steps "
                               f"({dt:g} s)")
-        c.k, (model, c.P, c.T) = core.kernels(p), core.kernel_model(p)
+        c.H = min(steps, c.N)
+        c.kern, (model, c.P, c.T) = core.kernels(p), core.kernel_model(p)
         S, U, W, c.nf = model
         st = self.current_stride
         c.U_full = np.asarray(p.controls, dtype=float)
@@ -142,13 +144,14 @@ class MpcController:
         c.W = W
         c.JR = _strided_range(core.control_range(p), st, c.U.size)
         c.lo, c.hi = (float(v) for v in p.x_bounds)
-        d = self.soc_step or soc_step or float(case.scenario.solver.soc_step)
+        d = self.soc_step or float(case.scenario.solver.soc_step)
         reach = c.H * float(np.max(np.abs(np.asarray(c.S[:1] if S.strides[0] == 0 else c.S))))
         half = math.inf if self.soc_window is None else min(self.soc_window, reach + d)
         width = min(2.0 * half, c.hi - c.lo)
         c.n = core.StageGrids.nodes(0.0, width, d)
         c.d = width / (c.n - 1)
         c.width = width
+        c.one_block = c.n <= core.template_constant("BLOCK")   # the stage kernel's nodes per parallel task
         c.Jext = np.full((c.H + 1, c.n + 1), np.inf)
         c.BL = np.full(c.H + 1, np.nan)
         c.BH = np.full(c.H + 1, np.nan)
@@ -168,8 +171,6 @@ class MpcController:
             c.s_per_step = hold_nan(s[:c.N], fill)
         else:
             c.s_per_step = None
-        from ..vehicles.series import dp_model as sd
-
         # the control ranges of the SOC window: the series and fuel-cell buses' range function
         c.narrow = p.model is sd.SOC and width < c.hi - c.lo
         if c.narrow:
@@ -188,7 +189,6 @@ class MpcController:
         speed, the exogenous rows and control ranges over a speed grid; for the Markov chain,
         each state's representative row (memo of the forecasts per present state)."""
         from ..models.vehicle import StageKinematics
-        from ..vehicles.series import dp_model as sd
         from ..vehicles.series.powertrain import traction_demand
         from ..vehicles.series.problems import stage_exo
 
@@ -283,7 +283,7 @@ class MpcController:
 
         t0 = time.perf_counter()
         threads = numba.get_num_threads()
-        if threads > 1 and self.n <= 256:   # one block of nodes (template_common.BLOCK): no parallel work
+        if threads > 1 and self.one_block:   # one parallel task per stage: a second thread only waits
             numba.set_num_threads(1)
         try:
             u = self._act(obs)
@@ -310,9 +310,9 @@ class MpcController:
         for use_band in ((True, False) if end else (False,)):
             if not self._terminal(h, nodes, obs, use_band, k):
                 continue
-            _, bad = self.k.backward(model, self.P, self.T, grid, store, core.BISECT_ITERS, JR, 0, h)
+            _, bad = self.kern.backward(model, self.P, self.T, grid, store, core.BISECT_ITERS, JR, 0, h)
             if bad < 0:
-                X, J, _, fail = self.k.forward(x, (S[:1], self.U, W[:1], self.nf), self.P, self.T,
+                X, J, _, fail = self.kern.forward(x, (S[:1], self.U, W[:1], self.nf), self.P, self.T,
                                                (G0[:2], self.d, self.n), (self.Jext[:2], self.BL[:2], self.BH[:2]),
                                                JR[:1])
                 if fail < 0:
