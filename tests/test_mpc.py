@@ -38,7 +38,8 @@ def test_whole_cycle_horizon_with_preview_is_the_dp_optimum(tmp_path):
     p = case.problem
     lo, hi = p.x_bounds
     sol = dp.solve(p, dp.StageGrids.full(lo, hi, 1e-3, p.n_stages))
-    mpc = MpcController(p.n_stages * case.dt_s, "preview", equivalence_factor=2.5, soc_window=None).bind(case)
+    mpc = MpcController(1e9, "preview", equivalence_factor=2.5, soc_window=None).bind(case)
+    assert mpc.H == p.n_stages and mpc.Jext.shape[0] == p.n_stages + 1   # the rest of the cycle
     sim = simulate(mpc, case)
     np.testing.assert_array_equal(sim.control_index, sol.control_index)
     assert sim.stage_cost.sum() == pytest.approx(sol.cost, rel=1e-12)
