@@ -84,6 +84,21 @@ def test_callable_terminal_of_the_equivalence_price_decides_alike(tmp_path):
     assert not np.array_equal(runs[0], runs[2])
 
 
+def test_equivalence_factor_per_time_step(tmp_path):
+    """One s per time step (the DP's s(k)): the horizon's end is priced by the s of its stage,
+    so a price that changes at step m changes no decision up to step m - H (whose horizon ends at stage m)."""
+    case = head_case(tmp_path, 60)
+    N, H, m = case.n_steps, 10, 35
+    s = np.full(N, 2.5)
+    runs = [simulate(MpcController(H, equivalence_factor=v).bind(case), case).control_index
+            for v in (2.5, s, np.where(np.arange(N) >= m, 5.0, 2.5))]
+    np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0][:m - H + 1], runs[2][:m - H + 1])
+    assert not np.array_equal(runs[0], runs[2])
+    with pytest.raises(hevdp.ConfigError, match="equivalence_factor: 10 values"):
+        MpcController(H, equivalence_factor=s[:10]).bind(case)
+
+
 def test_markov_forecast_of_the_cycle_itself_is_the_preview(tmp_path):
     """The deterministic chain of the case (each step's one successor the next) forecasts the
     cycle exactly: the same decisions as the preview."""

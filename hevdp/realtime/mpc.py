@@ -33,7 +33,8 @@ that are powers, so that a mean of rows is a demand); their control ranges are t
 forecast rows at any SOC (``hevdp.vehicles.soc.admissible_control_range``).
 
 Terminal cost at the horizon's end x_H, litres of fuel: ``equivalence_factor`` s (a number or
-one per time step, e.g. the DP's s(k) of eq. 3.42) times the battery energy the horizon
+one per time step, e.g. the DP's s(k) of eq. 3.42, ``Optimum.s_dp``, which prices the SOC of
+stage k + 1: the horizon's end k + H takes s(k + H - 1)) times the battery energy the horizon
 used, s (E_BAT(SOC_target) - E_BAT(x_H)) / (rho H_LV) (the ECMS's price of battery energy,
 eq. 3.34), or ``terminal(soc_nodes, observation) -> litres per node`` (e.g. an SDP policy's
 cost-to-go). Where the horizon reaches the end of the cycle the problem's own final condition
@@ -320,7 +321,7 @@ class MpcController:
             if use_band:
                 self.fallbacks += 1
         self.ecms_steps += 1
-        s = self._s(min(k + h, self.N - 1)) if self.terminal is None else 0.0
+        s = self._s(k) if self.terminal is None else 0.0
         v = obs.stage_fuel_L / self.context.dt_s * self.rho + s * obs.ocv_V * obs.currents_A
         return float(obs.currents_A[int(np.argmin(v))])
 
@@ -360,7 +361,7 @@ class MpcController:
                 vals = np.broadcast_to(vals, nodes.shape)
         else:
             E = np.interp(nodes, self.E_soc, self.E_J)
-            vals = self._s(min(k + h, self.N - 1)) * (self.E_ref - E) / self.rho
+            vals = self._s(k + h - 1) * (self.E_ref - E) / self.rho   # s(k) prices the SOC of stage k + 1
         J[:self.n] = np.where(np.isfinite(vals), vals, np.inf)
         J[self.n] = J[self.n - 1]
         self.BL[h], self.BH[h] = nodes[0], nodes[-1]
