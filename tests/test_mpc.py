@@ -38,7 +38,8 @@ def test_whole_cycle_horizon_with_preview_is_the_dp_optimum(tmp_path):
     p = case.problem
     lo, hi = p.x_bounds
     sol = dp.solve(p, dp.StageGrids.full(lo, hi, 1e-3, p.n_stages))
-    mpc = MpcController(p.n_stages * case.dt_s, "preview", equivalence_factor=2.5, soc_window=None).bind(case)
+    mpc = MpcController(1e9, "preview", equivalence_factor=2.5, soc_window=None).bind(case)
+    assert mpc.H == p.n_stages and mpc.Jext.shape[0] == p.n_stages + 1   # the rest of the cycle
     sim = simulate(mpc, case)
     np.testing.assert_array_equal(sim.control_index, sol.control_index)
     assert sim.stage_cost.sum() == pytest.approx(sol.cost, rel=1e-12)
@@ -64,6 +65,38 @@ def test_constant_speed_forecast_sees_no_future(tmp_path):
     runs = [simulate(MpcController(30, "constant_speed", equivalence_factor=2.5).bind(c), c) for c in (a, b)]
     np.testing.assert_array_equal(runs[0].control_index[:40], runs[1].control_index[:40])
     assert not np.array_equal(runs[0].control_index, runs[1].control_index)
+
+
+def test_callable_terminal_of_the_equivalence_price_decides_alike(tmp_path):
+    """terminal(soc, obs) returning s (E(SOC_target) - E(soc)) / (rho H_LV) is the
+    equivalence-factor terminal; twice that price decides otherwise."""
+    from hevdp.causal.strategies import battery_energy_J, fuel_power_per_L
+
+    case = head_case(tmp_path, 60)
+    bus, s = case.vehicle, 2.5
+    ref = float(battery_energy_J(bus, np.array([case.problem.x_final]))[0])
+
+    def price(factor):
+        return lambda soc, obs: factor * (ref - battery_energy_J(bus, soc)) / fuel_power_per_L(bus)
+    runs = [simulate(MpcController(20, **kw).bind(case), case).control_index
+            for kw in ({"equivalence_factor": s}, {"terminal": price(s)}, {"terminal": price(2 * s)})]
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
+
+
+def test_equivalence_factor_per_time_step(tmp_path):
+    """One s per time step (the DP's s(k)): the horizon's end is priced by the s of its stage,
+    so a price that changes at step m changes no decision up to step m - H (whose horizon ends at stage m)."""
+    case = head_case(tmp_path, 60)
+    N, H, m = case.n_steps, 10, 35
+    s = np.full(N, 2.5)
+    runs = [simulate(MpcController(H, equivalence_factor=v).bind(case), case).control_index
+            for v in (2.5, s, np.where(np.arange(N) >= m, 5.0, 2.5))]
+    np.testing.assert_array_equal(runs[0], runs[1])
+    np.testing.assert_array_equal(runs[0][:m - H + 1], runs[2][:m - H + 1])
+    assert not np.array_equal(runs[0], runs[2])
+    with pytest.raises(hevdp.ConfigError, match="equivalence_factor: 10 values"):
+        MpcController(H, equivalence_factor=s[:10]).bind(case)
 
 
 def test_markov_forecast_of_the_cycle_itself_is_the_preview(tmp_path):

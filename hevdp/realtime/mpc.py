@@ -12,7 +12,8 @@ case's DP problem (model, stage cost, current grid, SOC increments: the stage co
 simulator applies), called on the horizon's slice of the problem's arrays with a preallocated
 cost-to-go array. The horizon's SOC grid is a window of ``soc_window`` around the present SOC
 (the whole SOC range when None), narrowed to the states the horizon can reach at the
-grid's largest currents, with spacing ``soc_step``; ``current_stride`` takes every n-th
+grid's largest currents, with spacing ``soc_step`` (the series and fuel-cell buses: the
+currents tried per stage narrowed to those admissible at the window's open-circuit voltages); ``current_stride`` takes every n-th
 current of the grid.
 
 Forecasts of the demand over stages 1 .. H - 1 of the horizon (stage 0 is the present, known
@@ -32,7 +33,8 @@ that are powers, so that a mean of rows is a demand); their control ranges are t
 forecast rows at any SOC (``hevdp.vehicles.soc.admissible_control_range``).
 
 Terminal cost at the horizon's end x_H, litres of fuel: ``equivalence_factor`` s (a number or
-one per time step, e.g. the DP's s(k) of eq. 3.42) times the battery energy the horizon
+one per time step, e.g. the DP's s(k) of eq. 3.42, ``Optimum.s_dp``, which prices the SOC of
+stage k + 1: the horizon's end k + H takes s(k + H - 1)) times the battery energy the horizon
 used, s (E_BAT(SOC_target) - E_BAT(x_H)) / (rho H_LV) (the ECMS's price of battery energy,
 eq. 3.34), or ``terminal(soc_nodes, observation) -> litres per node`` (e.g. an SDP policy's
 cost-to-go). Where the horizon reaches the end of the cycle the problem's own final condition
@@ -58,6 +60,7 @@ from ..causal.controller import Context, Observation
 from ..causal.strategies import battery_energy_J, fuel_power_per_L, hold_nan
 from ..dp import core
 from ..errors import ConfigError, InfeasibleError
+from ..vehicles.series import dp_model as sd
 
 FORECASTS = ("preview", "constant_speed", "markov")
 SPEED_TABLE_STEP_MPS = 0.05   # speed resolution of the constant-speed forecast's demand table
@@ -117,21 +120,22 @@ class MpcController:
                 f"{'bound to ' + self.case.name if self.case is not None else 'unbound'})")
 
     # ------------------------------------------------------------------ binding to a case
-    def bind(self, case, soc_step: float | None = None) -> "MpcController":
+    def bind(self, case) -> "MpcController":
         """A copy of this controller for ``case`` (``hevdp.causal.case.CausalCase``): its DP
-        problem's arrays, the horizon's grids and buffers. ``soc_step``: the horizon grid's
-        SOC spacing when the controller has none (default: the scenario's solver.soc_step)."""
+        problem's arrays, the horizon's grids and buffers (a horizon beyond the cycle's end is
+        the rest of the cycle)."""
         w = self.where
         c = copy.copy(self)
         c.case = case
         p = case.problem
         dt = case.dt_s
         c.N = p.n_stages
-        c.H = max(1, int(round(self.horizon_s / dt)))
-        if abs(c.H * dt - self.horizon_s) > 1e-9 * max(1.0, self.horizon_s):
+        steps = max(1, int(round(self.horizon_s / dt)))
+        if abs(steps * dt - self.horizon_s) > 1e-9 * max(1.0, self.horizon_s):
             raise ConfigError(f"{w}horizon_s: {self.horizon_s:g} s is not a whole number of time steps "
                               f"({dt:g} s)")
-        c.k, (model, c.P, c.T) = core.kernels(p), core.kernel_model(p)
+        c.H = min(steps, c.N)
+        c.kern, (model, c.P, c.T) = core.kernels(p), core.kernel_model(p)
         S, U, W, c.nf = model
         st = self.current_stride
         c.U_full = np.asarray(p.controls, dtype=float)
@@ -141,13 +145,14 @@ class MpcController:
         c.W = W
         c.JR = _strided_range(core.control_range(p), st, c.U.size)
         c.lo, c.hi = (float(v) for v in p.x_bounds)
-        d = self.soc_step or soc_step or float(case.scenario.solver.soc_step)
+        d = self.soc_step or float(case.scenario.solver.soc_step)
         reach = c.H * float(np.max(np.abs(np.asarray(c.S[:1] if S.strides[0] == 0 else c.S))))
         half = math.inf if self.soc_window is None else min(self.soc_window, reach + d)
         width = min(2.0 * half, c.hi - c.lo)
         c.n = core.StageGrids.nodes(0.0, width, d)
         c.d = width / (c.n - 1)
         c.width = width
+        c.one_block = c.n <= core.template_constant("BLOCK")   # the stage kernel's nodes per parallel task
         c.Jext = np.full((c.H + 1, c.n + 1), np.inf)
         c.BL = np.full(c.H + 1, np.nan)
         c.BH = np.full(c.H + 1, np.nan)
@@ -167,6 +172,15 @@ class MpcController:
             c.s_per_step = hold_nan(s[:c.N], fill)
         else:
             c.s_per_step = None
+        # the control ranges of the SOC window: the series and fuel-cell buses' range function
+        c.narrow = p.model is sd.SOC and width < c.hi - c.lo
+        if c.narrow:
+            c.ocv = np.ascontiguousarray(c.T.ocv, dtype=float)
+            c.ocv_soc = np.linspace(0.0, 1.0, c.ocv.size)
+            c.ocv_rises = bool(np.all(np.diff(c.ocv) >= 0))
+            c.source_max_W = float(source_of(bus).max_power_W)
+            c.uoc_lo, c.uoc_hi = np.empty(c.H), np.empty(c.H)
+            c.JRw, c.JRn = np.empty((c.H, 2), dtype=np.int64), np.empty((c.H, 2), dtype=np.int64)
         if self.forecast != "preview":
             c._forecast_tables(case)
         return c
@@ -176,7 +190,6 @@ class MpcController:
         speed, the exogenous rows and control ranges over a speed grid; for the Markov chain,
         each state's representative row (memo of the forecasts per present state)."""
         from ..models.vehicle import StageKinematics
-        from ..vehicles.series import dp_model as sd
         from ..vehicles.series.powertrain import traction_demand
         from ..vehicles.series.problems import stage_exo
 
@@ -206,14 +219,37 @@ class MpcController:
         self.rows = np.repeat(np.arange(ch.n_states), np.diff(ch.indptr))
         self.memo = {}
 
-    def _ranges(self, W: np.ndarray) -> np.ndarray:
-        """The control ranges (strided) of exogenous rows ``W`` at any SOC (``soc.admissible_control_range``)."""
+    def _ranges(self, W: np.ndarray, uoc: tuple[float, float] | None = None) -> np.ndarray:
+        """The control ranges (strided) of exogenous rows ``W`` at any SOC, or at the open-circuit
+        voltages ``uoc`` = (lowest, highest) of a SOC window (``soc.admissible_control_range``)."""
         from ..vehicles.soc import admissible_control_range
 
         ocv = np.asarray(self.T.ocv)
-        JR = admissible_control_range(self.U_full, W, float(self.P.r), float(ocv.min()), float(ocv.max()),
+        lo, hi = (float(ocv.min()), float(ocv.max())) if uoc is None else uoc
+        JR = admissible_control_range(self.U_full, W, float(self.P.r), lo, hi,
                                       float(source_of(self.case.vehicle).max_power_W), float(self.P.surplus))
         return _strided_range(JR, self.current_stride, self.U.size)
+
+    def _window_ranges(self, W: np.ndarray, JR: np.ndarray, g0: float) -> np.ndarray:
+        """``JR`` narrowed to the currents that can be admissible from the horizon's SOC window
+        [g0, g0 + width] (its OCV range, ``soc.ocv_window``; the engine's ``control_range_fn``
+        of an IDP tube), in the controller's buffers (``soc.admissible_current_indices``)."""
+        from ..vehicles.soc import admissible_current_indices, ocv_window
+
+        h = W.shape[0]
+        if self.ocv_rises:   # ocv_window's ends of a rising table, without its table grid per call
+            a, b = np.interp(g0, self.ocv_soc, self.ocv), np.interp(g0 + self.width, self.ocv_soc, self.ocv)
+        else:
+            a, b = ocv_window(self.ocv, g0, g0 + self.width)
+        lo, hi, R, out = self.uoc_lo[:h], self.uoc_hi[:h], self.JRw[:h], self.JRn[:h]
+        lo[:], hi[:] = a, b
+        admissible_current_indices(self.U_full, W, float(self.P.r), lo, hi, self.source_max_W, float(self.P.surplus),
+                                   core.empty_range(self.U_full.size), R)
+        if self.current_stride > 1:
+            R = _strided_range(R, self.current_stride, self.U.size)
+        np.maximum(JR[:, 0], R[:, 0], out=out[:, 0])
+        np.minimum(JR[:, 1], R[:, 1], out=out[:, 1])
+        return out
 
     def _markov_rows(self, m0: int):
         """The expected exogenous rows of the H - 1 steps after a step in state m0 (the
@@ -248,7 +284,7 @@ class MpcController:
 
         t0 = time.perf_counter()
         threads = numba.get_num_threads()
-        if threads > 1 and self.n <= 256:   # one block of nodes (template_common.BLOCK): no parallel work
+        if threads > 1 and self.one_block:   # one parallel task per stage: a second thread only waits
             numba.set_num_threads(1)
         try:
             u = self._act(obs)
@@ -267,15 +303,17 @@ class MpcController:
         G0 = self.G0[:h + 1]
         G0[:] = g0
         nodes = g0 + self.d * np.arange(self.n)
+        if self.narrow:
+            JR = self._window_ranges(W, JR, g0)
         model = (S, self.U, W, self.nf)
         grid = (G0, self.d, self.n)
         store = (self.Jext[:h + 1], self.BL[:h + 1], self.BH[:h + 1])
         for use_band in ((True, False) if end else (False,)):
             if not self._terminal(h, nodes, obs, use_band, k):
                 continue
-            _, bad = self.k.backward(model, self.P, self.T, grid, store, core.BISECT_ITERS, JR, 0, h)
+            _, bad = self.kern.backward(model, self.P, self.T, grid, store, core.BISECT_ITERS, JR, 0, h)
             if bad < 0:
-                X, J, _, fail = self.k.forward(x, (S[:1], self.U, W[:1], self.nf), self.P, self.T,
+                X, J, _, fail = self.kern.forward(x, (S[:1], self.U, W[:1], self.nf), self.P, self.T,
                                                (G0[:2], self.d, self.n), (self.Jext[:2], self.BL[:2], self.BH[:2]),
                                                JR[:1])
                 if fail < 0:
@@ -283,7 +321,7 @@ class MpcController:
             if use_band:
                 self.fallbacks += 1
         self.ecms_steps += 1
-        s = self._s(min(k + h, self.N - 1)) if self.terminal is None else 0.0
+        s = self._s(k) if self.terminal is None else 0.0
         v = obs.stage_fuel_L / self.context.dt_s * self.rho + s * obs.ocv_V * obs.currents_A
         return float(obs.currents_A[int(np.argmin(v))])
 
@@ -323,7 +361,7 @@ class MpcController:
                 vals = np.broadcast_to(vals, nodes.shape)
         else:
             E = np.interp(nodes, self.E_soc, self.E_J)
-            vals = self._s(min(k + h, self.N - 1)) * (self.E_ref - E) / self.rho
+            vals = self._s(k + h - 1) * (self.E_ref - E) / self.rho   # s(k) prices the SOC of stage k + 1
         J[:self.n] = np.where(np.isfinite(vals), vals, np.inf)
         J[self.n] = J[self.n - 1]
         self.BL[h], self.BH[h] = nodes[0], nodes[-1]
