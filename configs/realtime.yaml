@@ -30,7 +30,7 @@ study:
     # the policies' SOC window around the optima's (0.85 +- about 0.05): the discounted SDP over
     # the whole window [0, 1] drains the battery (nothing in eq. 4.11 prices the charge left)
     sdp: {soc_min: 0.7, soc_max: 0.95, soc_nodes: 101}
-    shortest_path: {gamma: 1.0, soc_min: 0.7, soc_max: 0.95, soc_nodes: 101}
+    shortest_path: {soc_min: 0.7, soc_max: 0.95, soc_nodes: 101}
     mpc:
       horizons_s: [10, 30, 60]
       forecasts: [constant_speed, markov]

@@ -600,7 +600,8 @@ class SdpConfig(_Strict):
     """Value iteration of the stochastic DP (eq. 4.11). A key left null takes
     ``hevdp.realtime.sdp.SdpOptions``'s default (docs/realtime.md)."""
 
-    gamma: float | None = Field(None, gt=0, le=1, description="discount factor gamma of eq. 4.11, in (0, 1]")
+    gamma: float | None = Field(None, gt=0, le=1, description="discount factor gamma of eq. 4.11, in (0, 1] "
+                                                                "(1: the shortest path only)")
     tol: float | None = Field(None, gt=0, le=1, description="sup-norm change of the cost-to-go that ends value "
                                                             "iteration, L")
     max_iter: int | None = Field(None, ge=1, le=1000000, description="value-iteration sweeps at most")
@@ -612,6 +613,8 @@ class SdpConfig(_Strict):
                                                                 "study.soc_max), -")
     current_stride: int | None = Field(None, ge=1, le=1000, description="every n-th current of the case's grid is "
                                                                         "a control of the value iteration")
+    method: Literal["policy", "value"] | None = Field(None, description="policy: modified policy iteration; "
+                                                                      "value: value iteration")
     terminal_s: float | None = Field(None, gt=0, le=100, description="shortest path: equivalence factor of the "
                                                                      "charge-balance cost at key-off (null: the mean "
                                                                      "DP price s(0) of the training cycles)")
@@ -689,8 +692,8 @@ class RealtimeConfig(_Strict):
                                                              "cycle.name; fixed: required, none of cycle.name)")
     markov: MarkovConfig = MarkovConfig()
     sdp: SdpConfig = SdpConfig()
-    shortest_path: SdpConfig = Field(SdpConfig(gamma=1.0), description="the shortest-path SDP (key-off "
-                                                                        "ends every trip: gamma 1 allowed)")
+    shortest_path: SdpConfig = Field(SdpConfig(), description="the shortest-path SDP (key-off ends every trip: "
+                                                              "gamma 1 allowed)")
     mpc: MpcConfig = MpcConfig()
     rules: RulesConfig = RulesConfig()
     ecms: EcmsConfig = EcmsConfig()
