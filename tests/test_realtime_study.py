@@ -137,6 +137,7 @@ def test_a_case_trains_only_on_its_training_cycles(heads, monkeypatch, tmp_path)
 @pytest.mark.parametrize("sets, key", [
     (["study.realtime.sdp.gamma=0"], "study.realtime.sdp.gamma: must be > 0"),
     (["study.realtime.shortest_path.gamma=1.5"], "study.realtime.shortest_path.gamma: must be <= 1"),
+    (["study.realtime.sdp.gamma=1"], "study.realtime.sdp.gamma: 1 needs variant shortest_path"),
     (["study.realtime.train_cycles=[]"], "study.realtime.train_cycles: the training set is empty"),
     (["study.realtime.strategies=[sdp,dqn]"], "study.realtime.strategies.1: input should be"),
     (["study.realtime.split=fixed", "study.realtime.train_cycles=[braunschweig,manhattan]",
