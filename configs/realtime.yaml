@@ -33,6 +33,7 @@ study:
     shortest_path: {soc_min: 0.7, soc_max: 0.95, soc_nodes: 101}
     mpc:
       horizons_s: [10, 30, 60]
+      preview_horizons_s: [10, 30, 60, 300]   # the preview's approach to the optimum over H
       forecasts: [constant_speed, markov]
       terminal: equivalence         # s_0 of the A-ECMS, trained on the training cycles
     ecms: {s_min: 1.0, s_max: 8.0, soc_tolerance: 1.0e-3}

@@ -20,7 +20,8 @@ SECONDS = 120
 CYCLES = ("braunschweig", "manhattan", "orange_county")
 # coarse grids and small training problems: the study's plumbing, not its figures
 TINY = ["solver.soc_step=0.005", "solver.current_step_A=10", "solver.iterations=1",
-        "study.realtime.mpc.horizons_s=[5,20]", "study.realtime.sdp.soc_nodes=21",
+        "study.realtime.mpc.horizons_s=[5,20]", "study.realtime.mpc.preview_horizons_s=[5,200]",
+        "study.realtime.sdp.soc_nodes=21",
         "study.realtime.shortest_path.soc_nodes=21", "study.realtime.mpc.soc_step=0.005"]
 
 
@@ -66,7 +67,12 @@ def test_study_writes_the_table_with_every_strategy(study):
         assert labels[0] == "dp_optimum"
         assert {"sdp", "sdp_shortest_path", "rules", "aecms"} <= set(labels)
         mpc = {(r["forecast"], r["horizon_s"]): r["strategy"] for _, r in g[g["forecast"] != ""].iterrows()}
-        assert mpc == {(f, h): f"mpc_{f}:{h:g}s" for f in ("preview", "constant_speed", "markov") for h in (5.0, 20.0)}
+        want = {(f, h): f"mpc_{f}:{h:g}s" for f in ("constant_speed", "markov") for h in (5.0, 20.0)}
+        assert mpc == want | {("preview", 5.0): "mpc_preview:5s", ("preview", 200.0): "mpc_preview:200s"}
+        # a preview beyond the cycle's end solves the rest of the cycle at every step: the optimum
+        # up to the horizon DP's own grid (dSOC 5e-3 here)
+        full = g.set_index("strategy").loc["mpc_preview:200s"]
+        assert abs(full["gap_to_optimum_pct"]) < 0.5 and abs(full["soc_final"] - 0.85) < 1e-3
         assert set(g.loc[g["forecast"] == "preview", "causal"]) == {False}
         ok = g[g["feasible"] & (g["strategy"] != "dp_optimum")]
         assert len(ok) == len(g) - 1, g[~g["feasible"]][["strategy", "reason"]]

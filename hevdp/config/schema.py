@@ -626,6 +626,9 @@ class MpcConfig(_Strict):
     ``hevdp.realtime.mpc.MpcController``'s default (docs/realtime.md)."""
 
     horizons_s: list[float] = Field(default_factory=lambda: [10.0, 30.0, 60.0], description="horizons H, s")
+    preview_horizons_s: list[float] | None = Field(None, description="horizons of mpc_preview, s (null: horizons_s); "
+                                                                     "longer ones show the preview's approach to "
+                                                                     "the optimum")
     forecasts: list[Literal["constant_speed", "markov"]] = Field(
         default_factory=lambda: ["constant_speed", "markov"],
         description="the causal forecasts of mpc_forecast, one row each (mpc_preview: the cycle itself); markov: the "
@@ -640,9 +643,11 @@ class MpcConfig(_Strict):
     current_stride: int | None = Field(None, ge=1, le=1000, description="every n-th current of the grid is a "
                                                                         "control of the horizon's DP")
 
-    @field_validator("horizons_s")
+    @field_validator("horizons_s", "preview_horizons_s")
     @classmethod
     def _horizons(cls, v):
+        if v is None:
+            return v
         if not v or any(h <= 0 for h in v):
             raise ValueError("needs one or more horizons > 0")
         return v

@@ -204,7 +204,7 @@ def _strategies(sc: Scenario, tr: Trained, case: CausalCase):
         elif name == "aecms":
             out.append(("aecms", np.nan, "", aecms))
         elif name == "mpc_preview":
-            for h in cfg.mpc.horizons_s:
+            for h in cfg.mpc.preview_horizons_s or cfg.mpc.horizons_s:
                 out.append((f"mpc_preview:{h:g}s", float(h), "preview", partial(mpc, "preview", float(h))))
         elif name == "mpc_forecast":
             for f in cfg.mpc.forecasts:
