@@ -72,7 +72,7 @@ def test_study_writes_the_table_with_every_strategy(study):
         # a preview beyond the cycle's end solves the rest of the cycle at every step: the optimum
         # up to the horizon DP's own grid (dSOC 5e-3 here)
         full = g.set_index("strategy").loc["mpc_preview:200s"]
-        assert abs(full["gap_to_optimum_pct"]) < 0.5 and abs(full["soc_final"] - 0.85) < 1e-3
+        assert abs(full["gap_to_optimum_pct"]) < 0.5 and abs(full["soc_final"] - 0.85) < 5e-3   # one node
         assert set(g.loc[g["forecast"] == "preview", "causal"]) == {False}
         ok = g[g["feasible"] & (g["strategy"] != "dp_optimum")]
         assert len(ok) == len(g) - 1, g[~g["feasible"]][["strategy", "reason"]]
