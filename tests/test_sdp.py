@@ -290,6 +290,15 @@ def test_other_buses_through_their_stage_kernels(arch, config, tmp_path):
         simulate(pol.controller(), _head_series(tmp_path))
 
 
+def test_policy_refuses_another_battery(head, tmp_path):
+    case, opt = head
+    pol = S.train_sdp([case], HEAD_SPEC, S.SdpOptions(**SMALL), optima=[opt])
+    ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": str(braunschweig_head(120, tmp_path)),
+                                                                     "vehicle.battery.capacity_Ah": 60})
+    with pytest.raises(InputError, match="another capacity"):
+        simulate(pol.controller(), make_case(ls.scenario, ls.base_dir))
+
+
 def _head_series(folder):
     ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": str(braunschweig_head(120, folder))})
     return make_case(ls.scenario, ls.base_dir)

@@ -21,9 +21,11 @@ with gamma = 1 allowed (key-off ends every trip).
 * The next SOC x + dSOC(u) (Coulomb counting: the same shift at every node) is interpolated
   linearly on the uniform SOC grid.
 * Value iteration: per sweep the expectation over the next Markov state (``expectation``,
-  numba, CSR transition matrix) and the minimisation over the currents (``bellman``, numba);
-  stops when the sup-norm change of J is below ``tol`` (l). The policy is the minimiser of the
-  last sweep: stationary (one current per SOC node and Markov state).
+  numba: the counted transitions and one smoothing prior per speed bin) and the minimisation
+  over the currents (``bellman``, numba); with ``method="policy"`` (default, modified policy
+  iteration) ``eval_sweeps`` sweeps of the last policy alone (``evaluate``) after each. Stops
+  when the sup-norm change of a Bellman sweep is below ``tol`` (l). The policy is that sweep's
+  minimiser: stationary (one current per SOC node and Markov state).
 * A node from which the state's peak step (its largest training demand) cannot be served is
   inadmissible in that state (``peak_feasible``): the policy keeps the SOC where every demand
   the state has seen can be met.
@@ -568,6 +570,11 @@ class SdpController:
                               f"{context.architecture} one")
         if abs(context.dt_s - p.dt_s) > 1e-12:
             raise ConfigError(f"sdp: the policy was trained at dt = {p.dt_s:g} s, this run has {context.dt_s:g} s")
+        storage = getattr(context.vehicle, "battery", None)
+        if storage is not None and hasattr(storage, "soc_increment") and not np.allclose(
+                storage.soc_increment(p.currents_A, p.dt_s), p.shift, rtol=1e-9, atol=0.0):
+            raise ConfigError("sdp: the policy was trained on a battery of another capacity (its SOC moves "
+                              "otherwise per ampere); train it for this vehicle")
         self.context = context
         self.states_unseen = 0
 
