@@ -581,7 +581,7 @@ def worker_sdp(args) -> dict:
     wall = time.perf_counter() - t
     calib.append(calibrate())
     return {"wall_s": wall, "iteration_s": p.iteration_s, "table_s": p.training_s - p.iteration_s,
-            "iterations": p.iterations, "per_sweep_ms": 1e3 * p.iteration_s / p.iterations,
+            "iterations": p.iterations, "evaluation_sweeps": p.evaluation_sweeps,
             "n_states": p.n_states, "n_soc": int(p.soc_grid.size), "n_controls": int(p.controls_A.size),
             "converged": p.converged, "change": p.change, "options": {k: v for k, v in SDP_OPTIONS.items()},
             "steal_s": [steal_s() - st], "calibration_s": calib, "warmup_s": warm, "load_before": load,
@@ -750,7 +750,8 @@ def table(results: dict) -> str:
     if "sdp" in results:
         r = results["sdp"]
         rows.append((f"sdp: {r['n_states']} Markov states x {r['n_soc']} SOC x {r['n_controls']} currents, "
-                     f"{r['iterations']} sweeps ({r['per_sweep_ms']:.1f} ms each), table {r['table_s']:.1f} s",
+                     f"{r['iterations']} Bellman + {r['evaluation_sweeps']} policy sweeps in {r['iteration_s']:.1f} s, "
+                     f"table {r['table_s']:.1f} s",
                      f"{r['wall_s']:.1f}", "-", "-", f"{r['peak_rss_MB']:.0f}", TARGETS["sdp"],
                      ok(r["wall_s"] <= 60 and r["converged"])))
     if "compile" in results:
