@@ -248,6 +248,7 @@ def test_policy_file_round_trip_and_damaged_file(head, tmp_path):
     ({"max_iter": 0}, "sdp.max_iter"), ({"soc_nodes": 2}, "sdp.soc_nodes"), ({"soc_min": 1.2}, "sdp.soc_min"),
     ({"soc_min": 0.9, "soc_max": 0.8}, "sdp.soc_min"), ({"current_stride": 0}, "sdp.current_stride"),
     ({"terminal_s": -1.0}, "sdp.terminal_s"), ({"method": "newton"}, "sdp.method"), ({"eval_sweeps": 0}, "sdp.eval_sweeps"),
+    ({"peak_feasible": "yes"}, "sdp.peak_feasible"), ({"infeasible_cost_L": 0.0}, "sdp.infeasible_cost_L"),
 ])
 def test_bad_options_name_the_key(kw, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
@@ -302,3 +303,23 @@ def test_policy_refuses_another_battery(head, tmp_path):
 def _head_series(folder):
     ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": str(braunschweig_head(120, folder))})
     return make_case(ls.scenario, ls.base_dir)
+
+
+def test_nodes_where_a_state_peak_cannot_be_served_are_inadmissible():
+    ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": "braunschweig"})
+    case = make_case(ls.scenario, ls.base_dir)   # the whole cycle: peaks of 300 kW
+    ch = MarkovChain.fit([case], HEAD_SPEC)
+    grid = np.linspace(0.2, 0.9, 15)
+    plain = S.stage_cost_table([case], ch, grid, 1, peak=False)
+    robust = S.stage_cost_table([case], ch, grid, 1, peak=True)
+    lost = np.isfinite(plain).any(axis=1) & ~np.isfinite(robust).any(axis=1)      # (state, node)
+    assert lost.any()
+    assert np.array_equal(np.isfinite(robust), np.isfinite(plain) & ~lost[:, None, :])
+    p = case.problem
+    out = np.empty(p.controls.size)
+    for m, i in zip(*np.nonzero(lost)):
+        k = int(ch.peak_step[m])
+        assert ch.rep_demand_W[m] <= case.demand_W[k]
+        _, n = case.stage_costs(k, float(grid[i]), 0.2, 0.9, np.asarray(p.shift), np.ascontiguousarray(p.controls),
+                                np.ascontiguousarray(p.exo)[k], p.params, p.tables, 3, 0, p.controls.size - 1, out)
+        assert n == 0

@@ -67,12 +67,17 @@ class SdpOptions:
     """Settings of ``train_sdp``; every one validated (``ConfigError`` naming ``key.<field>``).
 
     variant: "shortest_path" or "discounted"; gamma: discount in (0, 1] (1 only with
-    shortest_path; None: 1 for shortest_path, 0.9995 for discounted); tol: sup-norm change of J that ends the iteration, l; max_iter: sweeps at
-    most; soc_nodes: nodes of the uniform SOC grid; soc_min, soc_max: its window (None: the
-    case's); current_stride: every n-th current of the case's grid is a control of the
-    iteration; terminal_s: equivalence factor of the charge-balance cost (shortest_path; None:
-    the mean of the training cycles' DP price s(0), ``causal.optimum``); infeasible_cost_L: the
-    cost of a node with no admissible current, l."""
+    shortest_path; None: 1 for shortest_path, 0.9995 for discounted); tol: the sup-norm change
+    of a Bellman sweep that ends the iteration, l; max_iter: Bellman sweeps at most; soc_nodes:
+    nodes of the uniform SOC grid; soc_min, soc_max: its window (None: the case's);
+    current_stride: every n-th current of the case's grid is a control of the iteration;
+    terminal_s: equivalence factor of the charge-balance cost (shortest_path; None: the mean of
+    the training cycles' DP price s(0), ``causal.optimum``); infeasible_cost_L: the penalty of
+    a node with no admissible current, l; extrapolate: add the slowest mode's future changes
+    each sweep (``_slow_mode``); peak_feasible: a SOC node from which a state's largest
+    training demand cannot be served is inadmissible in that state (``stage_cost_table``);
+    method: "policy" (modified policy iteration: ``eval_sweeps`` sweeps of the last policy
+    after each Bellman sweep) or "value" (value iteration)."""
 
     variant: str = "shortest_path"
     gamma: float | None = None
@@ -120,6 +125,9 @@ class SdpOptions:
             raise ConfigError(f"{k}.terminal_s: an equivalence factor > 0, got {self.terminal_s}")
         if not _number(self.infeasible_cost_L, f"{k}.infeasible_cost_L") > 0:
             raise ConfigError(f"{k}.infeasible_cost_L: must be > 0 (l), got {self.infeasible_cost_L}")
+        for name in ("extrapolate", "peak_feasible"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ConfigError(f"{k}.{name}: expected true or false, got {getattr(self, name)!r}")
 
 
 def _number(v, key: str) -> float:
