@@ -233,6 +233,12 @@ def test_policy_file_round_trip_and_damaged_file(head, tmp_path):
     a, b = simulate(pol.controller(), case), simulate(back.controller(), case)
     assert np.array_equal(a.control, b.control)
     assert back.cost_to_go(0.85, 1) == pol.cost_to_go(0.85, 1) and pol.nbytes > 0
+    soc, edges, cur = pol.policy_map(3.0)        # the bin 0.5..5 m/s
+    m = pol.chain.state_of(3.0, 30e3)
+    assert cur.shape == (edges.size + 1, soc.size)
+    assert np.allclose(cur[1][pol.policy[m] >= 0], pol.controls_A[pol.policy[m][pol.policy[m] >= 0]])
+    seen = set((pol.chain.cells[pol.chain.cells // 3 == 1] % 3).tolist())
+    assert all(np.isnan(cur[d]).all() == (d not in seen) for d in range(3))
     assert not list(tmp_path.glob(".*tmp"))              # no temporary file left behind
     bad = tmp_path / "damaged.npz"
     bad.write_bytes(f.read_bytes()[:200])

@@ -502,6 +502,20 @@ class SdpPolicy:
         w = (x - self.soc_grid[i]) / (self.soc_grid[i + 1] - self.soc_grid[i])
         return float((1 - w) * self.controls_A[a] + w * self.controls_A[b])
 
+    def policy_map(self, speed_mps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The policy at one speed, for a heat map: (SOC grid (n_x), demand bin edges (W, the
+        spec's inner edges), currents (A, n_demand_bins x n_x) of the speed's bin; NaN in a
+        cell no training step visited or at a node with no admissible current)."""
+        spec = self.chain.spec
+        if spec is None:
+            raise ValueError("a cyclic chain has no bins")
+        sb = int(np.searchsorted(np.asarray(spec.speed_edges_mps), float(speed_mps), side="right"))
+        out = np.full((spec.n_demand, self.soc_grid.size), np.nan)
+        for m in np.flatnonzero(self.chain.cells // spec.n_demand == sb):
+            row = self.policy[m]
+            out[int(self.chain.cells[m] % spec.n_demand)] = np.where(row >= 0, self.controls_A[np.maximum(row, 0)], np.nan)
+        return self.soc_grid.copy(), np.asarray(spec.demand_edges_W, dtype=float), out
+
     def controller(self, mode: str = "lookahead") -> "SdpController":
         """A controller of the causal interface (``hevdp.causal.controller``) running this
         policy: ``mode`` "lookahead" or "table" (see the module doc)."""
