@@ -10,9 +10,9 @@ are counted.
   spread over the states of the same or an adjacent speed bin in proportion to their visits
   (a bus does not change its speed by more than one bin in a time step, so no probability goes
   where it cannot): ``P[m] = (c[m] + alpha q[m]) / (sum c[m] + alpha)``. Every row sums to 1.
+  A state with no counted successor (only visited at a cycle's last step) gets ``q[m]`` alone.
   Stored as the counted part plus the prior of each speed bin (one per bin, shared by its
   states), so that the expectation reads the counted transitions and one prior row per state.
-  A state with no counted successor (only visited at a cycle's last step) gets ``q[m]`` alone.
 * **Key-off** ``p_end[m]``: the share of the visits to m that were the last step of a training
   cycle (the shortest-path variant's terminal transition, Tate, Grizzle and Peng).
 * **Representative** of a state: the training step whose (speed, demand) is nearest to the mean

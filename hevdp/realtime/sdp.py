@@ -574,7 +574,9 @@ class SdpController:
     * "lookahead": the admissible current minimising the step's stage cost (the observation's
       ``stage_fuel_L``) plus EV[m] at the next SOC (interpolated; beyond the SDP's SOC window
       the edge value plus ``infeasible_cost_L``);
-    * "table": the policy's current at the SOC (``SdpPolicy.current``)."""
+    * "table": the policy's current at the SOC (``SdpPolicy.current``).
+
+    ``states_unseen``: the steps of the last run in a cell no training step visited."""
 
     def __init__(self, policy: SdpPolicy, mode: str = "lookahead"):
         if mode not in MODES:
