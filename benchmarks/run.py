@@ -556,15 +556,16 @@ def worker_sdp(args) -> dict:
     import numpy as np
 
     from hevdp.causal.case import make_case
+    from hevdp.causal.optimum import Optimum
+    from hevdp.causal.simulator import Stepper
     from hevdp.config.loader import load_scenario
     from hevdp.realtime import sdp
-
-    from hevdp.causal.optimum import Optimum
 
     ls = load_scenario(str(ROOT / "configs" / "causal.yaml"))
     cases = [make_case(ls.scenario, ls.base_dir, c) for c in SDP_TRAIN]
     optima = [Optimum(c) for c in cases]   # the charge-balance price s(0), outside the timing
     t = time.perf_counter()
+    Stepper(cases[0])                      # loads the stage kernel
     V, pol, EV = np.zeros((1, 3)), np.zeros((1, 3), dtype=np.int64), np.zeros((1, 7))
     zero = np.zeros(1, dtype=np.int64)
     csr = (np.array([0, 1], dtype=np.int64), zero, np.ones(1))
@@ -583,7 +584,7 @@ def worker_sdp(args) -> dict:
     return {"wall_s": wall, "iteration_s": p.iteration_s, "table_s": p.training_s - p.iteration_s,
             "iterations": p.iterations, "evaluation_sweeps": p.evaluation_sweeps,
             "n_states": p.n_states, "n_soc": int(p.soc_grid.size), "n_controls": int(p.controls_A.size),
-            "converged": p.converged, "change": p.change, "options": {k: v for k, v in SDP_OPTIONS.items()},
+            "converged": p.converged, "change": p.change, "options": dict(SDP_OPTIONS),
             "steal_s": [steal_s() - st], "calibration_s": calib, "warmup_s": warm, "load_before": load,
             "load_after": os.getloadavg(), "fuel_l": float("nan"), "peak_rss_MB": peak_rss_MB()}
 
