@@ -415,6 +415,9 @@ def train_sdp(train_cases, spec: MarkovSpec | None = None, options: SdpOptions |
                 from ..causal.optimum import Optimum
                 optima = [Optimum(c) for c in cases]
             s = float(np.mean([o.s_initial for o in optima]))
+            if not (math.isfinite(s) and s > 0):
+                raise ConfigError(f"{options.key}.terminal_s: the training cycles' DP price of SOC_0 is undefined "
+                                  f"({s}); give the equivalence factor of the charge-balance cost")
         phi = terminal_cost(first.vehicle, soc_grid, ctx.soc_target, s)
     t1 = time.perf_counter()
     res = value_iteration(L, shift_all[::stride], soc_grid, chain, options, phi)
@@ -444,7 +447,8 @@ class SdpPolicy:
     currents_A, shift: the case's current grid and the SOC increment of each current (the
     controller's next-SOC); policy (n_m, n_x): index into controls_A (-1: none admissible);
     J: the cost-to-go (l); EV: the expected continuation at each node (l); chain; options;
-    training_cycles, training_s (s: chain, stage costs and iteration), iteration_s (s: the value
+    training_cycles, training_s (s: chain, stage costs, the training DP optima where
+    ``train_sdp`` solved them, and iteration), iteration_s (s: the value
     iteration alone), iterations (Bellman sweeps), evaluation_sweeps (policy sweeps between
     them), change (the last Bellman sweep's sup-norm change, l)."""
 
