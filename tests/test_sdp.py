@@ -233,6 +233,12 @@ def test_policy_file_round_trip_and_damaged_file(head, tmp_path):
     a, b = simulate(pol.controller(), case), simulate(back.controller(), case)
     assert np.array_equal(a.control, b.control)
     assert back.cost_to_go(0.85, 1) == pol.cost_to_go(0.85, 1) and pol.nbytes > 0
+    soc, edges, cur = pol.policy_map(3.0)        # the bin 0.5..5 m/s
+    m = pol.chain.state_of(3.0, 30e3)
+    assert cur.shape == (edges.size + 1, soc.size)
+    assert np.allclose(cur[1][pol.policy[m] >= 0], pol.controls_A[pol.policy[m][pol.policy[m] >= 0]])
+    seen = set((pol.chain.cells[pol.chain.cells // 3 == 1] % 3).tolist())
+    assert all(np.isnan(cur[d]).all() == (d not in seen) for d in range(3))
     assert not list(tmp_path.glob(".*tmp"))              # no temporary file left behind
     bad = tmp_path / "damaged.npz"
     bad.write_bytes(f.read_bytes()[:200])
@@ -248,6 +254,7 @@ def test_policy_file_round_trip_and_damaged_file(head, tmp_path):
     ({"max_iter": 0}, "sdp.max_iter"), ({"soc_nodes": 2}, "sdp.soc_nodes"), ({"soc_min": 1.2}, "sdp.soc_min"),
     ({"soc_min": 0.9, "soc_max": 0.8}, "sdp.soc_min"), ({"current_stride": 0}, "sdp.current_stride"),
     ({"terminal_s": -1.0}, "sdp.terminal_s"), ({"method": "newton"}, "sdp.method"), ({"eval_sweeps": 0}, "sdp.eval_sweeps"),
+    ({"peak_feasible": "yes"}, "sdp.peak_feasible"), ({"infeasible_cost_L": 0.0}, "sdp.infeasible_cost_L"),
 ])
 def test_bad_options_name_the_key(kw, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
@@ -290,6 +297,35 @@ def test_other_buses_through_their_stage_kernels(arch, config, tmp_path):
         simulate(pol.controller(), _head_series(tmp_path))
 
 
+def test_policy_refuses_another_battery(head, tmp_path):
+    case, opt = head
+    pol = S.train_sdp([case], HEAD_SPEC, S.SdpOptions(**SMALL), optima=[opt])
+    ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": str(braunschweig_head(120, tmp_path)),
+                                                                     "vehicle.battery.capacity_Ah": 60})
+    with pytest.raises(InputError, match="another capacity"):
+        simulate(pol.controller(), make_case(ls.scenario, ls.base_dir))
+
+
 def _head_series(folder):
     ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": str(braunschweig_head(120, folder))})
     return make_case(ls.scenario, ls.base_dir)
+
+
+def test_nodes_where_a_state_peak_cannot_be_served_are_inadmissible():
+    ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": "braunschweig"})
+    case = make_case(ls.scenario, ls.base_dir)   # the whole cycle: peaks of 300 kW
+    ch = MarkovChain.fit([case], HEAD_SPEC)
+    grid = np.linspace(0.2, 0.9, 15)
+    plain = S.stage_cost_table([case], ch, grid, 1, peak=False)
+    robust = S.stage_cost_table([case], ch, grid, 1, peak=True)
+    lost = np.isfinite(plain).any(axis=1) & ~np.isfinite(robust).any(axis=1)      # (state, node)
+    assert lost.any()
+    assert np.array_equal(np.isfinite(robust), np.isfinite(plain) & ~lost[:, None, :])
+    p = case.problem
+    out = np.empty(p.controls.size)
+    for m, i in zip(*np.nonzero(lost)):
+        k = int(ch.peak_step[m])
+        assert ch.rep_demand_W[m] <= case.demand_W[k]
+        _, n = case.stage_costs(k, float(grid[i]), 0.2, 0.9, np.asarray(p.shift), np.ascontiguousarray(p.controls),
+                                np.ascontiguousarray(p.exo)[k], p.params, p.tables, 3, 0, p.controls.size - 1, out)
+        assert n == 0

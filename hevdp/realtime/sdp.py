@@ -21,9 +21,11 @@ with gamma = 1 allowed (key-off ends every trip).
 * The next SOC x + dSOC(u) (Coulomb counting: the same shift at every node) is interpolated
   linearly on the uniform SOC grid.
 * Value iteration: per sweep the expectation over the next Markov state (``expectation``,
-  numba, CSR transition matrix) and the minimisation over the currents (``bellman``, numba);
-  stops when the sup-norm change of J is below ``tol`` (l). The policy is the minimiser of the
-  last sweep: stationary (one current per SOC node and Markov state).
+  numba: the counted transitions and one smoothing prior per speed bin) and the minimisation
+  over the currents (``bellman``, numba); with ``method="policy"`` (default, modified policy
+  iteration) ``eval_sweeps`` sweeps of the last policy alone (``evaluate``) after each. Stops
+  when the sup-norm change of a Bellman sweep is below ``tol`` (l). The policy is that sweep's
+  minimiser: stationary (one current per SOC node and Markov state).
 * A node from which the state's peak step (its largest training demand) cannot be served is
   inadmissible in that state (``peak_feasible``): the policy keeps the SOC where every demand
   the state has seen can be met.
@@ -65,12 +67,17 @@ class SdpOptions:
     """Settings of ``train_sdp``; every one validated (``ConfigError`` naming ``key.<field>``).
 
     variant: "shortest_path" or "discounted"; gamma: discount in (0, 1] (1 only with
-    shortest_path; None: 1 for shortest_path, 0.9995 for discounted); tol: sup-norm change of J that ends the iteration, l; max_iter: sweeps at
-    most; soc_nodes: nodes of the uniform SOC grid; soc_min, soc_max: its window (None: the
-    case's); current_stride: every n-th current of the case's grid is a control of the
-    iteration; terminal_s: equivalence factor of the charge-balance cost (shortest_path; None:
-    the mean of the training cycles' DP price s(0), ``causal.optimum``); infeasible_cost_L: the
-    cost of a node with no admissible current, l."""
+    shortest_path; None: 1 for shortest_path, 0.9995 for discounted); tol: the sup-norm change
+    of a Bellman sweep that ends the iteration, l; max_iter: Bellman sweeps at most; soc_nodes:
+    nodes of the uniform SOC grid; soc_min, soc_max: its window (None: the case's);
+    current_stride: every n-th current of the case's grid is a control of the iteration;
+    terminal_s: equivalence factor of the charge-balance cost (shortest_path; None: the mean of
+    the training cycles' DP price s(0), ``causal.optimum``); infeasible_cost_L: the penalty of
+    a node with no admissible current, l; extrapolate: add the slowest mode's future changes
+    each sweep (``_slow_mode``); peak_feasible: a SOC node from which a state's largest
+    training demand cannot be served is inadmissible in that state (``stage_cost_table``);
+    method: "policy" (modified policy iteration: ``eval_sweeps`` sweeps of the last policy
+    after each Bellman sweep) or "value" (value iteration)."""
 
     variant: str = "shortest_path"
     gamma: float | None = None
@@ -118,6 +125,9 @@ class SdpOptions:
             raise ConfigError(f"{k}.terminal_s: an equivalence factor > 0, got {self.terminal_s}")
         if not _number(self.infeasible_cost_L, f"{k}.infeasible_cost_L") > 0:
             raise ConfigError(f"{k}.infeasible_cost_L: must be > 0 (l), got {self.infeasible_cost_L}")
+        for name in ("extrapolate", "peak_feasible"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ConfigError(f"{k}.{name}: expected true or false, got {getattr(self, name)!r}")
 
 
 def _number(v, key: str) -> float:
@@ -405,6 +415,9 @@ def train_sdp(train_cases, spec: MarkovSpec | None = None, options: SdpOptions |
                 from ..causal.optimum import Optimum
                 optima = [Optimum(c) for c in cases]
             s = float(np.mean([o.s_initial for o in optima]))
+            if not (math.isfinite(s) and s > 0):
+                raise ConfigError(f"{options.key}.terminal_s: the training cycles' DP price of SOC_0 is undefined "
+                                  f"({s}); give the equivalence factor of the charge-balance cost")
         phi = terminal_cost(first.vehicle, soc_grid, ctx.soc_target, s)
     t1 = time.perf_counter()
     res = value_iteration(L, shift_all[::stride], soc_grid, chain, options, phi)
@@ -434,7 +447,8 @@ class SdpPolicy:
     currents_A, shift: the case's current grid and the SOC increment of each current (the
     controller's next-SOC); policy (n_m, n_x): index into controls_A (-1: none admissible);
     J: the cost-to-go (l); EV: the expected continuation at each node (l); chain; options;
-    training_cycles, training_s (s: chain, stage costs and iteration), iteration_s (s: the value
+    training_cycles, training_s (s: chain, stage costs, the training DP optima where
+    ``train_sdp`` solved them, and iteration), iteration_s (s: the value
     iteration alone), iterations (Bellman sweeps), evaluation_sweeps (policy sweeps between
     them), change (the last Bellman sweep's sup-norm change, l)."""
 
@@ -491,6 +505,20 @@ class SdpPolicy:
             return float(self.controls_A[max(a, b)])
         w = (x - self.soc_grid[i]) / (self.soc_grid[i + 1] - self.soc_grid[i])
         return float((1 - w) * self.controls_A[a] + w * self.controls_A[b])
+
+    def policy_map(self, speed_mps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The policy at one speed, for a heat map: (SOC grid (n_x), demand bin edges (W, the
+        spec's inner edges), currents (A, n_demand_bins x n_x) of the speed's bin; NaN in a
+        cell no training step visited or at a node with no admissible current)."""
+        spec = self.chain.spec
+        if spec is None:
+            raise ValueError("a cyclic chain has no bins")
+        sb = int(np.searchsorted(np.asarray(spec.speed_edges_mps), float(speed_mps), side="right"))
+        out = np.full((spec.n_demand, self.soc_grid.size), np.nan)
+        for m in np.flatnonzero(self.chain.cells // spec.n_demand == sb):
+            row = self.policy[m]
+            out[int(self.chain.cells[m] % spec.n_demand)] = np.where(row >= 0, self.controls_A[np.maximum(row, 0)], np.nan)
+        return self.soc_grid.copy(), np.asarray(spec.demand_edges_W, dtype=float), out
 
     def controller(self, mode: str = "lookahead") -> "SdpController":
         """A controller of the causal interface (``hevdp.causal.controller``) running this
@@ -550,7 +578,9 @@ class SdpController:
     * "lookahead": the admissible current minimising the step's stage cost (the observation's
       ``stage_fuel_L``) plus EV[m] at the next SOC (interpolated; beyond the SDP's SOC window
       the edge value plus ``infeasible_cost_L``);
-    * "table": the policy's current at the SOC (``SdpPolicy.current``)."""
+    * "table": the policy's current at the SOC (``SdpPolicy.current``).
+
+    ``states_unseen``: the steps of the last run in a cell no training step visited."""
 
     def __init__(self, policy: SdpPolicy, mode: str = "lookahead"):
         if mode not in MODES:
@@ -568,6 +598,11 @@ class SdpController:
                               f"{context.architecture} one")
         if abs(context.dt_s - p.dt_s) > 1e-12:
             raise ConfigError(f"sdp: the policy was trained at dt = {p.dt_s:g} s, this run has {context.dt_s:g} s")
+        storage = getattr(context.vehicle, "battery", None)
+        if storage is not None and hasattr(storage, "soc_increment") and not np.allclose(
+                storage.soc_increment(p.currents_A, p.dt_s), p.shift, rtol=1e-9, atol=0.0):
+            raise ConfigError("sdp: the policy was trained on a battery of another capacity (its SOC moves "
+                              "otherwise per ampere); train it for this vehicle")
         self.context = context
         self.states_unseen = 0
 
