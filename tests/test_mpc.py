@@ -84,6 +84,15 @@ def test_callable_terminal_of_the_equivalence_price_decides_alike(tmp_path):
     assert not np.array_equal(runs[0], runs[2])
 
 
+def test_a_final_band_out_of_reach_falls_back_to_the_terminal_cost(tmp_path):
+    """A cheap battery (s = 0.5) drains it; from the last H steps on the band is outside the
+    horizon's window, every one of them counted, and the run still ends."""
+    case = head_case(tmp_path, 60)
+    mpc = MpcController(10, equivalence_factor=0.5).bind(case)
+    sim = simulate(mpc, case)
+    assert abs(sim.x[-11] - 0.85) > mpc.width and mpc.fallbacks == 10 and mpc.ecms_steps == 0
+
+
 def test_equivalence_factor_per_time_step(tmp_path):
     """One s per time step (the DP's s(k)): the horizon's end is priced by the s of its stage,
     so a price that changes at step m changes no decision up to step m - H (whose horizon ends at stage m)."""

@@ -309,15 +309,14 @@ class MpcController:
         grid = (G0, self.d, self.n)
         store = (self.Jext[:h + 1], self.BL[:h + 1], self.BH[:h + 1])
         for use_band in ((True, False) if end else (False,)):
-            if not self._terminal(h, nodes, obs, use_band, k):
-                continue
-            _, bad = self.kern.backward(model, self.P, self.T, grid, store, core.BISECT_ITERS, JR, 0, h)
-            if bad < 0:
-                X, J, _, fail = self.kern.forward(x, (S[:1], self.U, W[:1], self.nf), self.P, self.T,
-                                               (G0[:2], self.d, self.n), (self.Jext[:2], self.BL[:2], self.BH[:2]),
-                                               JR[:1])
-                if fail < 0:
-                    return float(self.U[J[0]])
+            if self._terminal(h, nodes, obs, use_band, k):
+                _, bad = self.kern.backward(model, self.P, self.T, grid, store, core.BISECT_ITERS, JR, 0, h)
+                if bad < 0:
+                    X, J, _, fail = self.kern.forward(x, (S[:1], self.U, W[:1], self.nf), self.P, self.T,
+                                                      (G0[:2], self.d, self.n),
+                                                      (self.Jext[:2], self.BL[:2], self.BH[:2]), JR[:1])
+                    if fail < 0:
+                        return float(self.U[J[0]])
             if use_band:
                 self.fallbacks += 1
         self.ecms_steps += 1
