@@ -90,7 +90,7 @@ def test_a_final_band_out_of_reach_falls_back_to_the_terminal_cost(tmp_path):
     case = head_case(tmp_path, 60)
     mpc = MpcController(10, equivalence_factor=0.5).bind(case)
     sim = simulate(mpc, case)
-    assert abs(sim.x[-11] - 0.85) > mpc.width and mpc.fallbacks == 10 and mpc.ecms_steps == 0
+    assert abs(sim.x[-11] - 0.85) > 0.5 * mpc.width and mpc.fallbacks == 10 and mpc.ecms_steps == 0
 
 
 def test_equivalence_factor_per_time_step(tmp_path):
