@@ -3,6 +3,7 @@ of the rules extracted from DP optima, on the bus cycles (docs/realtime.md).
 
     .venv/bin/python benchmarks/mpc_horizon.py                       # the three thesis cycles
     .venv/bin/python benchmarks/mpc_horizon.py --horizons 10 60 --cycles braunschweig
+    .venv/bin/python benchmarks/mpc_horizon.py --strategies mpc_markov --horizons 10 60 120
 
 Scenario configs/causal.yaml (series bus, SOC 0.85 -> 0.85, -120..480 A in 0.5 A; the optimum
 by its IDP). Per test cycle:
@@ -13,6 +14,8 @@ by its IDP). Per test cycle:
 * ``mpc_preview``: the cycle as the forecast, the terminal cost at a constant s trained on the
   other cycles (the mean of their optima's s(0), ``Optimum.s_initial``);
 * ``mpc_constant_speed``: the present speed held over the horizon, the same trained s (causal);
+* ``mpc_markov``: the expected demand of the Markov chain of (speed, demand power) fitted on
+  the other cycles (``hevdp.realtime.markov``, its default bins), the same trained s (causal);
 * ``ecms``: ECMS with the same trained s (the horizon-free reference: with a
   linear terminal price and no binding SOC limit the horizon DP decouples into ECMS steps);
 * ``dp_rules``: the rule table fitted to the other cycles' optima (leave one out).
@@ -32,12 +35,14 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+MPC_KINDS = ("mpc_preview_dp_price", "mpc_preview", "mpc_constant_speed", "mpc_markov")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", nargs="+", default=["braunschweig", "manhattan", "orange_county"])
     ap.add_argument("--horizons", nargs="+", type=float, default=[10, 30, 60, 120, 300])
+    ap.add_argument("--strategies", nargs="+", default=list(MPC_KINDS), choices=MPC_KINDS)
     ap.add_argument("--soc-window", type=float, default=0.05)
     ap.add_argument("--current-stride", type=int, default=1)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "out" / "mpc_horizon.json")
@@ -94,7 +99,15 @@ def main(argv=None) -> int:
                 "soc_window": args.soc_window, "current_stride": args.current_stride, **timing,
                 **((extra() if callable(extra) else extra) or {})})
 
-    trained = {}
+    trained, fitted = {}, {}
+
+    def chains(name, others):
+        """The Markov chain of the other cycles (the SDP's default bins), fitted once."""
+        from hevdp.realtime.markov import MarkovChain
+
+        if name not in fitted:
+            fitted[name] = MarkovChain.fit(others)
+        return fitted[name]
     for name in args.cycles:
         others = [c for c in args.cycles if c != name]
         trained[name] = float(np.mean([optima[c].s_initial for c in others])) if others else optima[name].s_initial
@@ -109,9 +122,14 @@ def main(argv=None) -> int:
             s_dp = optima[name].s_dp
             for label, forecast, s in (("mpc_preview_dp_price", "preview", s_dp),
                                        ("mpc_preview", "preview", trained[name]),
-                                       ("mpc_constant_speed", "constant_speed", trained[name])):
+                                       ("mpc_constant_speed", "constant_speed", trained[name]),
+                                       ("mpc_markov", "markov", trained[name])):
+                if label not in args.strategies:
+                    continue
+                others = [cases[c] for c in args.cycles if c != name]
+                chain = {} if forecast != "markov" else {"chain": chains(name, others), "chain_cases": others}
                 mpc = MpcController(H, forecast, equivalence_factor=s, soc_window=args.soc_window,
-                                    current_stride=args.current_stride).bind(cases[name])
+                                    current_stride=args.current_stride, **chain).bind(cases[name])
                 run(name, label, H, mpc, lambda m=mpc, s=s: {
                     "s": float(np.nanmean(s)), "soc_nodes": m.n, "fallbacks": m.fallbacks, "ecms_steps": m.ecms_steps})
     print()
@@ -125,7 +143,7 @@ def pivot(rows) -> str:
     hs = sorted({r["horizon_s"] for r in rows if r["horizon_s"] > 0})
     head = "| cycle | strategy | " + " | ".join(["no horizon"] + [f"H = {h:g} s" for h in hs]) + " |"
     lines = [head, "|" + "---|" * (3 + len(hs))]
-    order = ["ecms", "dp_rules", "mpc_preview_dp_price", "mpc_preview", "mpc_constant_speed"]
+    order = ["ecms", "dp_rules", *MPC_KINDS]
     for cyc in sorted({r["cycle"] for r in rows}):
         for strat in order + sorted({r["strategy"] for r in rows} - set(order)):
             got = {r["horizon_s"]: r for r in rows if r["cycle"] == cyc and r["strategy"] == strat}
