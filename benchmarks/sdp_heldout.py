@@ -1,4 +1,4 @@
-"""SDP on held-out bus cycles (docs/realtime_sdp.md, "Figures"): for every bus cycle, the policy
+"""SDP on held-out bus cycles (docs/realtime.md, "SDP alone on the held-out bus cycles"): for every bus cycle, the policy
 trained on the others, run on it through the causal simulator, gap to the DP optimum with the
 causal study's SOC correction, training time, sweeps, policy size, time per step.
 
