@@ -89,7 +89,8 @@ def test_study_writes_the_table_with_every_strategy(study):
     from hevdp.io.parquet import read_metadata
     units = read_metadata(out / "summary.parquet")["units"]
     assert units["gap_to_optimum_pct"] == "%" and units["step_time_mean_s"] == "s" and units["policy_bytes"] == "B"
-    for f in ("gap_over_horizon.png", "soc_braunschweig_head.png", "policy_braunschweig_head.png"):
+    for f in ("gap_over_horizon.png", "soc_braunschweig_head.png", "policy_sdp_braunschweig_head.png",
+              "policy_sdp_shortest_path_manhattan_head.png"):
         assert (out / "plots" / f).stat().st_size > 1000, f
 
 

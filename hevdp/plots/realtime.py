@@ -34,7 +34,7 @@ def policy_heatmaps(soc: np.ndarray, demand_kW: np.ndarray, current_A: np.ndarra
     axes[0, 0].set_ylabel("SOC (-)")
     if mesh is not None:
         fig.colorbar(mesh, ax=axes[0, -1], label="battery current (A)")
-    fig.suptitle(f"{title}: SDP policy (white: Markov state not seen in training)", x=0.01, ha="left")
+    fig.suptitle(f"SDP policy, {title} (white: Markov state not seen in training)", x=0.01, ha="left")
     return save(fig, path)
 
 
@@ -61,15 +61,16 @@ def gap_over_horizon(summary: pd.DataFrame, path: Path) -> Path:
 
 
 def realtime_figures(summary: pd.DataFrame, traces: dict[str, pd.DataFrame],
-                     policies: dict[str, dict], pdir: Path) -> list[Path]:
+                     policies: dict[tuple[str, str], dict], pdir: Path) -> list[Path]:
     """``traces``: per held-out cycle its trajectory (``soc`` of the optimum, ``soc_<strategy>``);
-    ``policies``: per held-out cycle the arguments of ``policy_heatmaps`` but ``title``/``path``."""
+    ``policies``: per (held-out cycle, SDP strategy) the arguments of ``policy_heatmaps`` but
+    ``title`` and ``path``."""
     paths = []
     for name, traj in traces.items():
         paths.append(soc_over_optimum(traj, style.cycle_name(name), pdir / f"soc_{style.slug(name)}.png"))
-    for name, p in policies.items():
-        paths.append(policy_heatmaps(title=f"trained without {style.cycle_name(name)}",
-                                     path=pdir / f"policy_{style.slug(name)}.png", **p))
+    for (name, strategy), p in policies.items():
+        paths.append(policy_heatmaps(title=f"{strategy}, trained without {style.cycle_name(name)}",
+                                     path=pdir / f"policy_{strategy}_{style.slug(name)}.png", **p))
     if (summary["forecast"] != "").any():
         paths.append(gap_over_horizon(summary, pdir / "gap_over_horizon.png"))
     return paths

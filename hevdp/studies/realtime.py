@@ -28,7 +28,7 @@ from ..causal.simulator import simulate
 from ..config.loader import LoadedScenario
 from ..config.schema import Scenario
 from ..cycles import find_cycle
-from ..errors import ConfigError, InfeasibleError
+from ..errors import ConfigError, CycleError, InfeasibleError
 from ..runner.cases import Case, NAN_MEANS_UNDEFINED
 from ..runner.sweep import run_sweep, trajectory_paths
 from ..vehicles import architecture_of, case_cycle, case_setup
@@ -45,7 +45,7 @@ def _same_cycle(a: str, b: str) -> bool:
     """Whether two cycle names (or paths, or aliases) name one file."""
     try:
         return find_cycle(a).resolve() == find_cycle(b).resolve()
-    except Exception:   # a name not found is compared as text (resolve_cycles reports it first)
+    except CycleError:   # a name not found is compared as text (resolve_cycles reports it first)
         return a == b
 
 
@@ -240,7 +240,8 @@ def realtime_case(sc: Scenario, base_dir: Path, pool: list[str], split: str, cac
     case = case_of(sc, arch, bus, cc)
     train = training_set(sc.cycle.names[0], pool, split)
     tcases = [case_of(sc, arch, bus, case_cycle(bus, t, sc.cycle.dt_s, sc.cycle.repetitions)) for t in train]
-    assert not any(c.name == cc.name for c in tcases), "the test cycle is in its own training set"
+    if any(c.name == cc.name for c in tcases):   # another file of the same name: still the test cycle
+        raise ConfigError(f"study.realtime.train_cycles: a training cycle is named {cc.name}, as the test cycle")
     tr = Trained(sc, tcases, cache)
     opt = Optimum(case, cache=cache)   # with the DP price s(0): the linear correction where the DP one fails
     progress(f"{cc.name}: DP optimum {opt.fuel_L:.4f} l")
@@ -309,9 +310,8 @@ def run_realtime(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs
     where = f"{ls.path}: "
     try:                                          # bad options: exit 2 before anything is solved
         markov_spec(sc)
-        for variant in SDP_VARIANTS:
-            if ("sdp" if variant == "discounted" else "sdp_shortest_path") in cfg.strategies:
-                sdp_options(sc, variant)
+        for variant in SDP_VARIANTS:   # both: MPC's terminal may be the discounted SDP's cost-to-go
+            sdp_options(sc, variant)
     except ConfigError as exc:
         raise ConfigError(where + str(exc)) from None
     pool = _pool(ls, warn)
@@ -347,15 +347,15 @@ def _traces(cases: list[Case], summary: pd.DataFrame, out: Path) -> dict[str, pd
     return traces
 
 
-def _policy_maps(summary: pd.DataFrame, out: Path, n_speeds: int = 3) -> dict[str, dict]:
-    """Per held-out cycle with a stored discounted SDP policy: the heat maps' arrays
-    (``plots.realtime.policy_heatmaps``) at the ``n_speeds`` most visited moving speed bins,
-    over the demand bins the training visited."""
+def _policy_maps(summary: pd.DataFrame, out: Path, n_speeds: int = 3) -> dict[tuple[str, str], dict]:
+    """Per (held-out cycle, SDP strategy) with a stored policy: the heat maps' arrays
+    (``plots.realtime.policy_heatmaps``, from ``SdpPolicy.policy_map``) at the ``n_speeds``
+    most visited moving speed bins, over the demand bins the training visited."""
     from ..realtime.sdp import SdpPolicy
 
     maps = {}
-    for cycle in dict.fromkeys(summary["cycle"]):
-        f = out / POLICY_DIR / str(cycle) / "sdp_discounted.npz"
+    for cycle, variant in [(c, v) for c in dict.fromkeys(summary["cycle"]) for v in SDP_VARIANTS]:
+        f = out / POLICY_DIR / str(cycle) / f"sdp_{variant}.npz"
         if not f.is_file():
             continue
         p = SdpPolicy.load(f)
@@ -364,13 +364,11 @@ def _policy_maps(summary: pd.DataFrame, out: Path, n_speeds: int = 3) -> dict[st
         visits = np.bincount(sb, weights=p.chain.visits, minlength=spec.n_speed)
         moving = [b for b in np.argsort(-visits) if b > 0 and visits[b] > 0] or [int(np.argmax(visits))]
         speeds = sorted(moving[:n_speeds])
+        centres = _centres(spec.speed_edges_mps)
         dlo, dhi = int(db.min()), int(db.max())
-        grid = np.full((len(speeds), p.soc_grid.size, dhi - dlo + 1), np.nan)
-        for m in range(p.chain.n_states):
-            if sb[m] in speeds:
-                j = p.policy[m]
-                grid[speeds.index(sb[m]), :, db[m] - dlo] = np.where(j >= 0, p.controls_A[np.maximum(j, 0)], np.nan)
-        maps[str(cycle)] = {"soc": p.soc_grid, "demand_kW": _centres(spec.demand_edges_W)[dlo:dhi + 1] / 1e3,
+        grid = np.stack([p.policy_map(centres[b])[2][dlo:dhi + 1].T for b in speeds])   # speed x SOC x demand
+        label = "sdp" if variant == "discounted" else "sdp_shortest_path"
+        maps[(str(cycle), label)] = {"soc": p.soc_grid, "demand_kW": _centres(spec.demand_edges_W)[dlo:dhi + 1] / 1e3,
                             "current_A": grid, "speed_labels": [_speed_label(spec.speed_edges_mps, b) for b in speeds]}
     return maps
 
