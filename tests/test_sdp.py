@@ -190,16 +190,20 @@ def test_value_iteration_converges_to_a_stationary_policy(head, variant):
     assert np.abs(mpi.J - pol.J).max() < 1e-5
 
 
-def test_repeated_cycle_chain_gives_the_dp_cost(head):
+def test_repeated_cycle_chain_gives_the_dp_policy_and_cost(head):
     """Each step its own Markov state, the last one followed by the first (the cycle driven
-    again and again), gamma 0.999: the SDP controller's SOC-corrected fuel on the cycle is
-    within 0.5 % of the DP optimum."""
+    again and again), gamma 0.9999 (a horizon of 83 cycles): the SDP controller's SOC-corrected
+    fuel on the cycle within 0.2 % of the DP optimum, its currents the DP's within one current
+    step (10 A) at >= 80 % of the steps (the others near-ties: the repeated cycle's optimum need
+    not return to SOC_0 after each pass)."""
     case, opt = head
     pol = S.train_sdp([case], chain=MarkovChain.cyclic(case),
-                      options=S.SdpOptions(variant="discounted", gamma=0.999, tol=1e-6, **SMALL))
+                      options=S.SdpOptions(variant="discounted", gamma=0.9999, eval_sweeps=50, tol=1e-6, **SMALL))
     assert pol.converged
-    row, _ = opt.row(simulate(pol.controller(), case))
-    assert abs(row["gap_to_optimum_pct"]) < 0.5
+    sim = simulate(pol.controller(), case)
+    row, _ = opt.row(sim)
+    assert abs(row["gap_to_optimum_pct"]) < 0.2
+    assert np.mean(np.abs(sim.control - opt.control) <= 10.0 + 1e-9) >= 0.8
 
 
 def test_shortest_path_on_the_cycle_chain_is_the_dp(head):
