@@ -24,6 +24,9 @@ Cases (Braunschweig, reference scenario configs/reference.yaml, SOC 0.85 -> 0.85
   general  the reference problem as a step function (benchmarks/bus_step.py) on the general
            kernel vs the shift engine, one full-grid pass dSOC 1e-3, dI 0.5 A: times, rates,
            fuel difference
+  sdp      stochastic DP (hevdp.realtime.sdp) trained on Braunschweig + Manhattan
+           (configs/causal.yaml's current grid, -120..480 A in 0.5 A; 101 SOC nodes; the default
+           Markov bins and options): stage-cost table and iteration to the sup-norm tol  target <= 60 s
   mpc      DP-horizon MPC (hevdp.realtime.mpc) on configs/causal.yaml's grid (dI 0.5 A, the
            horizon's SOC window +-0.05 in 1e-3), the preview at H = 60 s and 300 s, the first
            MPC_STEPS time steps: per-step compute time                       target p95 < dt (1 s)
@@ -77,8 +80,8 @@ CYCLE = "braunschweig"
 SOC0 = SOC_F = 0.85
 SOFT_WEIGHT = 1e4  # l per SOC^2: a final-SOC error of 1e-3 costs 0.01 l
 
-CASES = ("idp", "finest", "startup", "numpy", "family", "thermal", "thermal_const", "startstop", "general", "mpc",
-         "compile")
+CASES = ("idp", "finest", "startup", "numpy", "family", "thermal", "thermal_const", "startstop", "general", "sdp",
+         "mpc", "compile")
 SLOW = ("finest",)
 LOADED = ("idp", "finest", "family", "thermal", "thermal_const", "startstop")   # timed cases run under load
 LOAD_TARGETS = {1: 2.5, 2: 4.0}   # slowdown against idle beside n CPU-bound processes (2 cores)
@@ -86,7 +89,9 @@ IDLE_NOISE = 1.05                 # adaptive idle may be this much above fixed i
 TARGETS = {"idp": "<= 10 s", "finest": "<= 600 s, < 4 GB", "startup": "< 2 s", "numpy": "-",
            "family": "< one by one, identical",
            "thermal": "<= 60 s", "thermal_const": "<= 60 s", "startstop": "<= 60 s", "general": "same optimum",
-           "compile": "<= 60 s", "mpc": "p95 step < 1 s"}
+           "sdp": "<= 60 s", "compile": "<= 60 s", "mpc": "p95 step < 1 s"}
+SDP_TRAIN = ("braunschweig", "manhattan")
+SDP_OPTIONS = {"soc_nodes": 101, "current_stride": 1}   # the defaults: shortest path, SOC window 0..1, 1201 currents
 MPC_HORIZONS_S = (60, 300)
 MPC_STEPS = 200
 
@@ -550,6 +555,43 @@ def worker_compile(args) -> dict:
     return out
 
 
+def worker_sdp(args) -> dict:
+    """SDP training on the causal scenario's grid: the stage-cost table and value iteration
+    (kernels loaded first on a tiny problem, outside the timing)."""
+    import numpy as np
+
+    from hevdp.causal.case import make_case
+    from hevdp.causal.optimum import Optimum
+    from hevdp.causal.simulator import Stepper
+    from hevdp.config.loader import load_scenario
+    from hevdp.realtime import sdp
+
+    ls = load_scenario(str(ROOT / "configs" / "causal.yaml"))
+    cases = [make_case(ls.scenario, ls.base_dir, c) for c in SDP_TRAIN]
+    optima = [Optimum(c) for c in cases]   # the charge-balance price s(0), outside the timing
+    t = time.perf_counter()
+    Stepper(cases[0])                      # loads the stage kernel
+    V, pol, EV = np.zeros((1, 3)), np.zeros((1, 3), dtype=np.int64), np.zeros((1, 7))
+    zero = np.zeros(1, dtype=np.int64)
+    csr = (np.array([0, 1], dtype=np.int64), zero, np.ones(1))
+    sdp.expectation(*csr, zero, np.zeros(1), *csr, V, np.ones(1), np.zeros(1), np.zeros(3), 2, np.zeros((1, 3)), EV)
+    sdp.bellman(np.zeros((1, 1, 3)), EV, zero, np.zeros(1), zero, zero, 2, 1.0, V, pol)
+    sdp.evaluate(np.zeros((1, 1, 3)), EV, zero, np.zeros(1), 2, 1.0, pol, V)
+    warm = time.perf_counter() - t
+    opts = sdp.SdpOptions(**SDP_OPTIONS)
+    calib = [calibrate()]
+    st = steal_s()
+    load = os.getloadavg()
+    t = time.perf_counter()
+    p = sdp.train_sdp(cases, options=opts, optima=optima)
+    wall = time.perf_counter() - t
+    calib.append(calibrate())
+    return {"wall_s": wall, "iteration_s": p.iteration_s, "table_s": p.training_s - p.iteration_s,
+            "iterations": p.iterations, "evaluation_sweeps": p.evaluation_sweeps,
+            "n_states": p.n_states, "n_soc": int(p.soc_grid.size), "n_controls": int(p.controls_A.size),
+            "converged": p.converged, "change": p.change, "options": dict(SDP_OPTIONS),
+            "steal_s": [steal_s() - st], "calibration_s": calib, "warmup_s": warm, "load_before": load,
+            "load_after": os.getloadavg(), "fuel_l": float("nan"), "peak_rss_MB": peak_rss_MB()}
 def worker_mpc(args) -> dict:
     import numpy as np
 
@@ -595,6 +637,7 @@ WORKERS = {
     "startup": worker_startup,
     "codegen": worker_codegen,
     "general": worker_general,
+    "sdp": worker_sdp,
     "compile": worker_compile,
 }
 
@@ -739,6 +782,13 @@ def table(results: dict) -> str:
                          f"{g['transitions']:.3g}", fmt_rate(g["transitions_per_s"]), f"{r['peak_rss_MB']:.0f}",
                          TARGETS["general"] if key == "general" else "-",
                          ok(abs(r["fuel_diff_rel"]) < 1e-9) if key == "general" else "-"))
+    if "sdp" in results:
+        r = results["sdp"]
+        rows.append((f"sdp: {r['n_states']} Markov states x {r['n_soc']} SOC x {r['n_controls']} currents, "
+                     f"{r['iterations']} Bellman + {r['evaluation_sweeps']} policy sweeps in {r['iteration_s']:.1f} s, "
+                     f"table {r['table_s']:.1f} s",
+                     f"{r['wall_s']:.1f}", "-", "-", f"{r['peak_rss_MB']:.0f}", TARGETS["sdp"],
+                     ok(r["wall_s"] <= 60 and r["converged"])))
     if "mpc" in results:
         r = results["mpc"]
         for H, g in r["horizons"].items():

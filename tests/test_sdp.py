@@ -83,28 +83,36 @@ def test_unseen_cell_maps_to_the_nearest_state():
 
 
 # --------------------------------------------------------------------------- kernels
-def _random_chain(rng, n):
-    P = rng.random((n, n)) * (rng.random((n, n)) < 0.4)
-    P[np.arange(n), rng.integers(0, n, n)] += 0.1      # every row has an entry
-    P /= P.sum(axis=1, keepdims=True)
-    nz = P > 0
-    indptr = np.concatenate([[0], np.cumsum(nz.sum(axis=1))]).astype(np.int64)
+def _csr(A):
+    nz = A > 0
     r, c = np.nonzero(nz)
-    return P, indptr, c.astype(np.int64), P[r, c]
+    return np.concatenate([[0], np.cumsum(nz.sum(axis=1))]).astype(np.int64), c.astype(np.int64), A[r, c]
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_expectation_kernel_equals_numpy(seed):
+    """P = C + diag(beta) G[group] on random small problems: the kernel against cont (P V) +
+    stop phi in NumPy, and against the dense P of a fitted chain."""
     rng = np.random.default_rng(seed)
-    n, nx, pad = 7, 9, 3
-    P, indptr, idx, probs = _random_chain(rng, n)
+    n, nx, pad, ng = 7, 9, 3, 3
+    C = rng.random((n, n)) * (rng.random((n, n)) < 0.4)
+    G = rng.random((ng, n)) * (rng.random((ng, n)) < 0.6)
+    group, beta = rng.integers(0, ng, n), rng.random(n)
+    P = C + beta[:, None] * G[group]
     V = rng.random((n, nx))
     cont, stop, phi = rng.random(n), rng.random(n), rng.random(nx)
     out = np.full((n, nx + 2 * pad), np.nan)
-    S.expectation(indptr, idx, probs, V, cont, stop, phi, pad, out)
+    S.expectation(*_csr(C), group, beta, *_csr(G), V, cont, stop, phi, pad, np.empty((ng, nx)), out)
     ref = cont[:, None] * (P @ V) + stop[:, None] * phi[None, :]
     assert np.allclose(out[:, pad:pad + nx], ref, rtol=1e-13, atol=1e-14)
     assert np.allclose(out[:, :pad], ref[:, :1]) and np.allclose(out[:, pad + nx:], ref[:, -1:])
+    ch = MarkovChain.from_signals(*_signals(), SPEC)
+    V = rng.random((ch.n_states, nx))
+    one, zero = np.ones(ch.n_states), np.zeros(ch.n_states)
+    out = np.empty((ch.n_states, nx + 2 * pad))
+    S.expectation(ch.indptr, ch.indices, ch.probs, ch.group, ch.beta, ch.g_indptr, ch.g_indices, ch.g_probs, V, one,
+                  zero, phi, pad, np.empty((ch.g_indptr.size - 1, nx)), out)
+    assert np.allclose(out[:, pad:pad + nx], ch.dense() @ V, rtol=1e-13)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -134,34 +142,68 @@ def test_bellman_kernel_equals_numpy(seed):
         assert (pol[m][none] == -1).all() and np.allclose(V[m][none], 10.0 + EVc[m][none])
 
 
+def test_policy_evaluation_kernel_equals_numpy():
+    rng = np.random.default_rng(3)
+    n, nu, nx, pad = 4, 5, 7, 4
+    L = rng.random((n, nu, nx))
+    pol = rng.integers(-1, nu, (n, nx))
+    shift = rng.uniform(-1.5, 1.5, nu)
+    off = np.floor(shift).astype(np.int64)
+    wt = shift - off
+    EVc = rng.random((n, nx))
+    EV = np.concatenate([np.repeat(EVc[:, :1], pad, 1), EVc, np.repeat(EVc[:, -1:], pad, 1)], axis=1)
+    V = np.empty((n, nx))
+    S.evaluate(L, EV, off, wt, pad, 10.0, pol, V)
+    grid = np.arange(-pad, nx + pad)
+    for m in range(n):
+        for i in range(nx):
+            j = pol[m, i]
+            ref = 10.0 + EVc[m, i] if j < 0 else L[m, j, i] + np.interp(i + shift[j], grid, EV[m])
+            assert V[m, i] == pytest.approx(ref, rel=1e-13)
+
+
 # --------------------------------------------------------------------------- against the DP
-def test_value_iteration_converges_to_a_stationary_policy(head):
-    case, _ = head
-    opts = S.SdpOptions(gamma=0.99, tol=1e-9, **SMALL)
-    spec = MarkovSpec(speed_edges_mps=(0.5, 3.0, 6.0, 9.0), demand_edges_W=tuple(np.arange(-100e3, 200e3, 25e3)))
-    pol = S.train_sdp([case], spec, opts)
+HEAD_SPEC = MarkovSpec(speed_edges_mps=(0.5, 3.0, 6.0, 9.0), demand_edges_W=tuple(np.arange(-100e3, 200e3, 25e3)))
+
+
+@pytest.mark.parametrize("variant", ["discounted", "shortest_path"])
+def test_value_iteration_converges_to_a_stationary_policy(head, variant):
+    case, opt = head
+    kw = dict(variant=variant, gamma=0.99 if variant == "discounted" else 1.0, tol=1e-9, **SMALL)
+    opts = S.SdpOptions(method="value", **kw)
+    pol = S.train_sdp([case], HEAD_SPEC, opts, optima=[opt])
     assert pol.converged and pol.change < opts.tol and pol.iterations < opts.max_iter
     # one more sweep from the converged J: the same policy, a change below tol
     grid = pol.soc_grid
     L = S.stage_cost_table([case], pol.chain, grid, 1)
-    again = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(gamma=0.99, max_iter=1, **SMALL), J0=pol.J)
-    assert again.change < opts.tol
+    phi = S.terminal_cost(case.vehicle, grid, 0.85, pol.terminal_s) if variant == "shortest_path" else None
+    again = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(method="value", **kw | {"tol": 1.0}), phi,
+                              J0=pol.J)
+    assert again.change < opts.tol and again.iterations == 1
     assert (again.policy == pol.policy).all()
-    # McQueen-Porteus extrapolation changes the sweeps, not the policy
-    plain = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(gamma=0.99, tol=1e-9, extrapolate=False,
-                                                                          **SMALL))
-    assert plain.iterations > pol.iterations and (plain.policy == pol.policy).all()
+    # the extrapolation of the slowest mode and modified policy iteration change the sweeps, not the policy
+    plain = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(method="value", extrapolate=False, **kw), phi)
+    assert plain.converged and plain.iterations > pol.iterations and (plain.policy == pol.policy).all()
+    mpi = S.value_iteration(L, pol.shift, grid, pol.chain, S.SdpOptions(method="policy", eval_sweeps=10, **kw), phi)
+    assert mpi.converged and mpi.iterations < pol.iterations and mpi.evaluation_sweeps > 0
+    assert (mpi.policy == pol.policy).all()
+    assert np.abs(mpi.J - pol.J).max() < 1e-5
 
 
-def test_repeated_cycle_chain_gives_the_dp_cost(head):
+def test_repeated_cycle_chain_gives_the_dp_policy_and_cost(head):
     """Each step its own Markov state, the last one followed by the first (the cycle driven
-    again and again), gamma 0.999: the SDP controller's SOC-corrected fuel on the cycle is
-    within 0.5 % of the DP optimum."""
+    again and again), gamma 0.9999 (a horizon of 83 cycles): the SDP controller's SOC-corrected
+    fuel on the cycle within 0.2 % of the DP optimum, its currents the DP's within one current
+    step (10 A) at >= 80 % of the steps (the others near-ties: the repeated cycle's optimum need
+    not return to SOC_0 after each pass)."""
     case, opt = head
-    pol = S.train_sdp([case], chain=MarkovChain.cyclic(case), options=S.SdpOptions(gamma=0.999, tol=1e-6, **SMALL))
+    pol = S.train_sdp([case], chain=MarkovChain.cyclic(case),
+                      options=S.SdpOptions(variant="discounted", gamma=0.9999, eval_sweeps=50, tol=1e-6, **SMALL))
     assert pol.converged
-    row, _ = opt.row(simulate(pol.controller(), case))
-    assert abs(row["gap_to_optimum_pct"]) < 0.5
+    sim = simulate(pol.controller(), case)
+    row, _ = opt.row(sim)
+    assert abs(row["gap_to_optimum_pct"]) < 0.2
+    assert np.mean(np.abs(sim.control - opt.control) <= 10.0 + 1e-9) >= 0.8
 
 
 def test_shortest_path_on_the_cycle_chain_is_the_dp(head):
@@ -170,7 +212,7 @@ def test_shortest_path_on_the_cycle_chain_is_the_dp(head):
     (SOC_0, first step) the DP optimum within 0.2 %, and its currents on the DP's SOC trajectory
     the DP's within one current step (10 A) at >= 80 % of the steps (the others near-ties)."""
     case, opt = head
-    opts = S.SdpOptions(variant="shortest_path", gamma=1.0, tol=1e-12, **SMALL)
+    opts = S.SdpOptions(variant="shortest_path", gamma=1.0, tol=1e-12, method="value", **SMALL)
     pol = S.train_sdp([case], chain=MarkovChain.cyclic(case, repeat=False), options=opts, optima=[opt])
     assert pol.converged and pol.iterations == case.n_steps + 1
     assert pol.terminal_s == pytest.approx(opt.s_initial)
@@ -185,16 +227,22 @@ def test_shortest_path_on_the_cycle_chain_is_the_dp(head):
 def test_policy_file_round_trip_and_damaged_file(head, tmp_path):
     case, _ = head
     pol = S.train_sdp([case], MarkovSpec(speed_edges_mps=(0.5, 5.0), demand_edges_W=(0.0, 50e3)),
-                      S.SdpOptions(gamma=0.95, **SMALL))
+                      S.SdpOptions(variant="discounted", gamma=0.95, **SMALL))
     f = pol.save(tmp_path / "policy.npz")
     back = S.SdpPolicy.load(f)
     for name in ("soc_grid", "policy", "J", "EV", "shift"):
         assert np.array_equal(getattr(back, name), getattr(pol, name))
     assert back.training_cycles == pol.training_cycles and back.options == pol.options
-    assert back.chain.spec == pol.chain.spec and np.array_equal(back.chain.probs, pol.chain.probs)
+    assert back.chain.spec == pol.chain.spec and np.array_equal(back.chain.dense(), pol.chain.dense())
     a, b = simulate(pol.controller(), case), simulate(back.controller(), case)
     assert np.array_equal(a.control, b.control)
     assert back.cost_to_go(0.85, 1) == pol.cost_to_go(0.85, 1) and pol.nbytes > 0
+    soc, edges, cur = pol.policy_map(3.0)        # the bin 0.5..5 m/s
+    m = pol.chain.state_of(3.0, 30e3)
+    assert cur.shape == (edges.size + 1, soc.size)
+    assert np.allclose(cur[1][pol.policy[m] >= 0], pol.controls_A[pol.policy[m][pol.policy[m] >= 0]])
+    seen = set((pol.chain.cells[pol.chain.cells // 3 == 1] % 3).tolist())
+    assert all(np.isnan(cur[d]).all() == (d not in seen) for d in range(3))
     assert not list(tmp_path.glob(".*tmp"))              # no temporary file left behind
     bad = tmp_path / "damaged.npz"
     bad.write_bytes(f.read_bytes()[:200])
@@ -205,11 +253,12 @@ def test_policy_file_round_trip_and_damaged_file(head, tmp_path):
 
 
 @pytest.mark.parametrize("kw, key", [
-    ({"gamma": 0.0}, "sdp.gamma"), ({"gamma": 1.5}, "sdp.gamma"), ({"gamma": 1.0}, "sdp.gamma"),
+    ({"gamma": 0.0}, "sdp.gamma"), ({"gamma": 1.5}, "sdp.gamma"), ({"gamma": 1.0, "variant": "discounted"}, "sdp.gamma"),
     ({"gamma": float("nan")}, "sdp.gamma"), ({"variant": "average"}, "sdp.variant"), ({"tol": 0.0}, "sdp.tol"),
     ({"max_iter": 0}, "sdp.max_iter"), ({"soc_nodes": 2}, "sdp.soc_nodes"), ({"soc_min": 1.2}, "sdp.soc_min"),
     ({"soc_min": 0.9, "soc_max": 0.8}, "sdp.soc_min"), ({"current_stride": 0}, "sdp.current_stride"),
-    ({"terminal_s": -1.0}, "sdp.terminal_s"),
+    ({"terminal_s": -1.0}, "sdp.terminal_s"), ({"method": "newton"}, "sdp.method"), ({"eval_sweeps": 0}, "sdp.eval_sweeps"),
+    ({"peak_feasible": "yes"}, "sdp.peak_feasible"), ({"infeasible_cost_L": 0.0}, "sdp.infeasible_cost_L"),
 ])
 def test_bad_options_name_the_key(kw, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
@@ -233,3 +282,54 @@ def test_empty_training_set_names_the_key():
         S.train_sdp([])
     with pytest.raises(ConfigError, match=r"sdp\.markov"):
         MarkovChain.fit([])
+
+
+@pytest.mark.parametrize("arch, config", [("fuelcell", "configs/causal_fuelcell.yaml"),
+                                          ("parallel", "configs/causal_parallel.yaml")])
+def test_other_buses_through_their_stage_kernels(arch, config, tmp_path):
+    """The fuel-cell and parallel buses: their stage kernels give the stage costs; the policy
+    trained on the 120 s head drives it within 1 % of its DP optimum."""
+    p = braunschweig_head(120, tmp_path)
+    ls = hevdp.load_scenario(ROOT / config, COARSE | {"cycle.name": str(p)})
+    case = make_case(ls.scenario, ls.base_dir)
+    opt = Optimum(case)
+    pol = S.train_sdp([case], HEAD_SPEC, S.SdpOptions(**SMALL), optima=[opt])
+    assert pol.architecture == arch and pol.converged
+    row, _ = opt.row(simulate(pol.controller(), case))
+    assert abs(row["gap_to_optimum_pct"]) < 1.0
+    with pytest.raises(InputError, match="trained on a"):
+        simulate(pol.controller(), _head_series(tmp_path))
+
+
+def test_policy_refuses_another_battery(head, tmp_path):
+    case, opt = head
+    pol = S.train_sdp([case], HEAD_SPEC, S.SdpOptions(**SMALL), optima=[opt])
+    ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": str(braunschweig_head(120, tmp_path)),
+                                                                     "vehicle.battery.capacity_Ah": 60})
+    with pytest.raises(InputError, match="another capacity"):
+        simulate(pol.controller(), make_case(ls.scenario, ls.base_dir))
+
+
+def _head_series(folder):
+    ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": str(braunschweig_head(120, folder))})
+    return make_case(ls.scenario, ls.base_dir)
+
+
+def test_nodes_where_a_state_peak_cannot_be_served_are_inadmissible():
+    ls = hevdp.load_scenario(ROOT / "configs/causal.yaml", COARSE | {"cycle.name": "braunschweig"})
+    case = make_case(ls.scenario, ls.base_dir)   # the whole cycle: peaks of 300 kW
+    ch = MarkovChain.fit([case], HEAD_SPEC)
+    grid = np.linspace(0.2, 0.9, 15)
+    plain = S.stage_cost_table([case], ch, grid, 1, peak=False)
+    robust = S.stage_cost_table([case], ch, grid, 1, peak=True)
+    lost = np.isfinite(plain).any(axis=1) & ~np.isfinite(robust).any(axis=1)      # (state, node)
+    assert lost.any()
+    assert np.array_equal(np.isfinite(robust), np.isfinite(plain) & ~lost[:, None, :])
+    p = case.problem
+    out = np.empty(p.controls.size)
+    for m, i in zip(*np.nonzero(lost)):
+        k = int(ch.peak_step[m])
+        assert ch.rep_demand_W[m] <= case.demand_W[k]
+        _, n = case.stage_costs(k, float(grid[i]), 0.2, 0.9, np.asarray(p.shift), np.ascontiguousarray(p.controls),
+                                np.ascontiguousarray(p.exo)[k], p.params, p.tables, 3, 0, p.controls.size - 1, out)
+        assert n == 0

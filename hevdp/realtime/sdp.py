@@ -21,11 +21,20 @@ with gamma = 1 allowed (key-off ends every trip).
 * The next SOC x + dSOC(u) (Coulomb counting: the same shift at every node) is interpolated
   linearly on the uniform SOC grid.
 * Value iteration: per sweep the expectation over the next Markov state (``expectation``,
-  numba, CSR transition matrix) and the minimisation over the currents (``bellman``, numba);
-  stops when the sup-norm change of J is below ``tol`` (l). The policy is the minimiser of the
-  last sweep: stationary (one current per SOC node and Markov state).
-* A node from which no current is admissible costs ``infeasible_cost_L`` (finite, so that the
-  expectation stays finite; the real run's nearest admissible current is then the simulator's).
+  numba: the counted transitions and one smoothing prior per speed bin) and the minimisation
+  over the currents (``bellman``, numba); with ``method="policy"`` (default, modified policy
+  iteration) ``eval_sweeps`` sweeps of the last policy alone (``evaluate``) after each. Stops
+  when the sup-norm change of a Bellman sweep is below ``tol`` (l). The policy is that sweep's
+  minimiser: stationary (one current per SOC node and Markov state).
+* A node from which the state's peak step (its largest training demand) cannot be served is
+  inadmissible in that state (``peak_feasible``): the policy keeps the SOC where every demand
+  the state has seen can be met.
+* A node from which no current is admissible is a penalty step: ``infeasible_cost_L`` and the
+  SOC unchanged (finite, so that the expectation stays finite; affine in J, so that the
+  extrapolation below holds).
+* Extrapolation (``extrapolate``): each sweep adds the sum of the slowest mode's future
+  changes (discounted: McQueen-Porteus's bounds; shortest path: the Perron mode of the chain,
+  ``_slow_mode``): the same fixed point in fewer sweeps.
 
 The controller (``SdpPolicy.controller``) uses the cost-to-go: at each step it takes the
 admissible current minimising the step's exact stage cost (the observation's) plus the
@@ -48,6 +57,8 @@ from .store import load_npz, save_npz
 
 VARIANTS = ("discounted", "shortest_path")
 MODES = ("lookahead", "table")
+METHODS = ("value", "policy")
+DEFAULT_GAMMA = {"shortest_path": 1.0, "discounted": 0.9995}
 
 
 # --------------------------------------------------------------------------- options
@@ -55,16 +66,21 @@ MODES = ("lookahead", "table")
 class SdpOptions:
     """Settings of ``train_sdp``; every one validated (``ConfigError`` naming ``key.<field>``).
 
-    variant: "discounted" or "shortest_path"; gamma: discount in (0, 1] (1 only with
-    shortest_path); tol: sup-norm change of J that ends the iteration, l; max_iter: sweeps at
-    most; soc_nodes: nodes of the uniform SOC grid; soc_min, soc_max: its window (None: the
-    case's); current_stride: every n-th current of the case's grid is a control of the
-    iteration; terminal_s: equivalence factor of the charge-balance cost (shortest_path; None:
-    the mean of the training cycles' DP price s(0), ``causal.optimum``); infeasible_cost_L: the
-    cost of a node with no admissible current, l."""
+    variant: "shortest_path" or "discounted"; gamma: discount in (0, 1] (1 only with
+    shortest_path; None: 1 for shortest_path, 0.9995 for discounted); tol: the sup-norm change
+    of a Bellman sweep that ends the iteration, l; max_iter: Bellman sweeps at most; soc_nodes:
+    nodes of the uniform SOC grid; soc_min, soc_max: its window (None: the case's);
+    current_stride: every n-th current of the case's grid is a control of the iteration;
+    terminal_s: equivalence factor of the charge-balance cost (shortest_path; None: the mean of
+    the training cycles' DP price s(0), ``causal.optimum``); infeasible_cost_L: the penalty of
+    a node with no admissible current, l; extrapolate: add the slowest mode's future changes
+    each sweep (``_slow_mode``); peak_feasible: a SOC node from which a state's largest
+    training demand cannot be served is inadmissible in that state (``stage_cost_table``);
+    method: "policy" (modified policy iteration: ``eval_sweeps`` sweeps of the last policy
+    after each Bellman sweep) or "value" (value iteration)."""
 
-    variant: str = "discounted"
-    gamma: float = 0.995
+    variant: str = "shortest_path"
+    gamma: float | None = None
     tol: float = 1e-6
     max_iter: int = 20000
     soc_nodes: int = 101
@@ -74,12 +90,17 @@ class SdpOptions:
     terminal_s: float | None = None
     infeasible_cost_L: float = 10.0
     extrapolate: bool = True
+    peak_feasible: bool = True
+    method: str = "policy"
+    eval_sweeps: int = 20
     key: str = field(default="sdp", compare=False)
 
     def __post_init__(self):
         k = self.key
         if self.variant not in VARIANTS:
             raise ConfigError(f"{k}.variant: expected one of {', '.join(VARIANTS)}, got {self.variant!r}")
+        if self.gamma is None:
+            object.__setattr__(self, "gamma", DEFAULT_GAMMA[self.variant])
         g = _number(self.gamma, f"{k}.gamma")
         if not 0.0 < g <= 1.0:
             raise ConfigError(f"{k}.gamma: the discount factor must lie in (0, 1], got {g}")
@@ -89,6 +110,9 @@ class SdpOptions:
         if not _number(self.tol, f"{k}.tol") > 0:
             raise ConfigError(f"{k}.tol: must be > 0 (l), got {self.tol}")
         _count(self.max_iter, f"{k}.max_iter", 1)
+        if self.method not in METHODS:
+            raise ConfigError(f"{k}.method: expected one of {', '.join(METHODS)}, got {self.method!r}")
+        _count(self.eval_sweeps, f"{k}.eval_sweeps", 1)
         _count(self.soc_nodes, f"{k}.soc_nodes", 3)
         _count(self.current_stride, f"{k}.current_stride", 1)
         for name in ("soc_min", "soc_max"):
@@ -101,6 +125,9 @@ class SdpOptions:
             raise ConfigError(f"{k}.terminal_s: an equivalence factor > 0, got {self.terminal_s}")
         if not _number(self.infeasible_cost_L, f"{k}.infeasible_cost_L") > 0:
             raise ConfigError(f"{k}.infeasible_cost_L: must be > 0 (l), got {self.infeasible_cost_L}")
+        for name in ("extrapolate", "peak_feasible"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ConfigError(f"{k}.{name}: expected true or false, got {getattr(self, name)!r}")
 
 
 def _number(v, key: str) -> float:
@@ -117,16 +144,27 @@ def _count(v, key: str, least: int) -> int:
 
 # --------------------------------------------------------------------------- kernels
 @njit(cache=True)
-def expectation(indptr, indices, probs, V, cont, stop, phi, pad, out):
-    """out[m, pad + i] = cont[m] sum_k probs[k] V[indices[k], i] + stop[m] phi[i] over the
-    row m of the CSR matrix (indptr, indices, probs); the ``pad`` entries on either side repeat
-    the edge values (the Bellman sweep reads them branch-free). V (n_m, n_x), out (n_m, n_x +
-    2 pad)."""
+def expectation(indptr, indices, probs, group, beta, g_indptr, g_indices, g_probs, V, cont, stop, phi, pad, Q, out):
+    """out[m, pad + i] = cont[m] (P V)[m, i] + stop[m] phi[i], P = C + diag(beta) G[group]
+    (``MarkovChain``: the counted part C in CSR form (indptr, indices, probs), the prior G of
+    each group in CSR form (g_*), computed once per group into Q (n_groups, n_x)); the ``pad``
+    entries on either side of a row repeat its edge values (the Bellman sweep reads them
+    branch-free). V (n_m, n_x), out (n_m, n_x + 2 pad)."""
     n_m, n_x = V.shape
+    for g in range(g_indptr.size - 1):
+        q = Q[g]
+        q[:] = 0.0
+        for k in range(g_indptr[g], g_indptr[g + 1]):
+            p = g_probs[k]
+            src = V[g_indices[k]]
+            for i in range(n_x):
+                q[i] += p * src[i]
     for m in range(n_m):
         row = out[m]
+        b = beta[m]
+        q = Q[group[m]]
         for i in range(n_x):
-            row[pad + i] = 0.0
+            row[pad + i] = b * q[i]
         for k in range(indptr[m], indptr[m + 1]):
             p = probs[k]
             src = V[indices[k]]
@@ -173,11 +211,29 @@ def bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, V, pol):
             pol[m, i] = arg[i]
 
 
+@njit(cache=True)
+def evaluate(L, EV, off, wt, pad, none_cost, pol, V):
+    """One sweep of the fixed policy ``pol`` (policy evaluation): V[m, i] = L[m, j, i] +
+    EV[m, x_i + dSOC_j] with j = pol[m, i]; the penalty step where j is -1 (as ``bellman``)."""
+    n_m, n_x = V.shape
+    for m in range(n_m):
+        e = EV[m]
+        for i in range(n_x):
+            j = pol[m, i]
+            if j < 0:
+                V[m, i] = none_cost + e[pad + i]
+            else:
+                o = pad + off[j] + i
+                V[m, i] = L[m, j, i] + e[o] + wt[j] * (e[o + 1] - e[o])
+
+
 # --------------------------------------------------------------------------- training
-def stage_cost_table(cases, chain: MarkovChain, soc_grid: np.ndarray, stride: int) -> np.ndarray:
+def stage_cost_table(cases, chain: MarkovChain, soc_grid: np.ndarray, stride: int, peak: bool = True) -> np.ndarray:
     """L[m, j, i]: the stage cost (l) of current j (every ``stride``-th of the case grid) from
     SOC node i at the representative step of state m (the stage kernel of its training case's
-    problem; +inf where inadmissible or the next SOC leaves the grid's window)."""
+    problem; +inf where inadmissible or the next SOC leaves the grid's window). ``peak``: also
+    +inf for every current at a node from which the state's peak step (its largest demand) has
+    no admissible current."""
     lo, hi = float(soc_grid[0]), float(soc_grid[-1])
     prepared = []
     for c in cases:
@@ -194,6 +250,13 @@ def stage_cost_table(cases, chain: MarkovChain, soc_grid: np.ndarray, stride: in
         for i, x in enumerate(soc_grid):
             fn(k, float(x), lo, hi, S, U, W[k], P, T, nf, 0, nu - 1, out)
             L[m, :, i] = out
+        if peak and (chain.peak_case[m], chain.peak_step[m]) != (chain.rep_case[m], chain.rep_step[m]):
+            fn, S, U, W, P, T, nf = prepared[int(chain.peak_case[m])]
+            k = int(chain.peak_step[m])
+            for i, x in enumerate(soc_grid):
+                _, n = fn(k, float(x), lo, hi, S, U, W[k], P, T, nf, 0, nu - 1, out)
+                if n == 0:
+                    L[m, :, i] = np.inf
     return L
 
 
@@ -201,7 +264,8 @@ def stage_cost_table(cases, chain: MarkovChain, soc_grid: np.ndarray, stride: in
 class Iteration:
     """The outcome of ``value_iteration``: J (n_m, n_x), the policy (n_m, n_x; -1: none
     admissible), the expected continuation EV (n_m, n_x: gamma times the expectation of eq.
-    4.11's second term, at the grid nodes), sweeps run, the last sup-norm change, converged."""
+    4.11's second term, at the grid nodes), Bellman sweeps run, the last one's sup-norm change,
+    converged; evaluation_sweeps: the sweeps of a fixed policy between them (method "policy")."""
 
     J: np.ndarray
     policy: np.ndarray
@@ -209,6 +273,7 @@ class Iteration:
     iterations: int
     change: float
     converged: bool
+    evaluation_sweeps: int = 0
 
 
 def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions, phi=None, J0=None) -> Iteration:
@@ -238,25 +303,58 @@ def value_iteration(L, shift, soc_grid, chain: MarkovChain, options: SdpOptions,
     Jn = np.empty_like(J)
     pol = np.empty((n_m, n_x), dtype=np.int64)
     EV = np.empty((n_m, n_x + 2 * pad))
-    args = (chain.indptr, chain.indices, chain.probs)
+    args = (chain.indptr, chain.indices, chain.probs, chain.group, chain.beta, chain.g_indptr, chain.g_indices,
+            chain.g_probs)
+    Q = np.empty((max(chain.g_indptr.size - 1, 1), n_x))
     change, it, none_cost = np.inf, 0, float(options.infeasible_cost_L)
-    extrapolate = options.extrapolate and options.variant == "discounted"
+    slow = _slow_mode(chain, cont, g, options) if options.extrapolate else None
+    evals = options.eval_sweeps if options.method == "policy" else 0
+    n_eval = 0
     while it < options.max_iter:
-        expectation(*args, J, cont, stop, phi, pad, EV)
+        expectation(*args, J, cont, stop, phi, pad, Q, EV)
         bellman(L, EV, off, wt, jlo, jhi, pad, none_cost, Jn, pol)
         d = Jn - J
         change = float(np.max(np.abs(d)))
-        if extrapolate and change >= options.tol:
-            # McQueen-Porteus: J* lies within J_n+1 + gamma / (1 - gamma) [min d, max d]; the
-            # middle of the bounds removes the slow constant mode (the policy does not change)
-            Jn += g / (1.0 - g) * 0.5 * (float(d.min()) + float(d.max()))
+        if slow is not None and change >= options.tol:
+            Jn += slow(d)
         J, Jn = Jn, J
         it += 1
         if change < options.tol:
             break
-    expectation(*args, J, cont, stop, phi, pad, EV)
+        for _ in range(evals):   # modified policy iteration: sweeps of the policy alone
+            expectation(*args, J, cont, stop, phi, pad, Q, EV)
+            evaluate(L, EV, off, wt, pad, none_cost, pol, Jn)
+            if slow is not None:
+                Jn += slow(Jn - J)
+            J, Jn = Jn, J
+            n_eval += 1
+    expectation(*args, J, cont, stop, phi, pad, Q, EV)
     return Iteration(J=J, policy=pol, EV=EV[:, pad:pad + n_x].copy(), iterations=it, change=change,
-                     converged=change < options.tol)
+                     converged=change < options.tol, evaluation_sweeps=n_eval)
+
+
+def _slow_mode(chain: MarkovChain, cont: np.ndarray, g: float, options: SdpOptions):
+    """The extrapolation of the iteration's slowest mode: a function of the change d of a
+    sweep giving what to add to J. Discounted: McQueen-Porteus (J* lies within J_n+1 + gamma /
+    (1 - gamma) [min d, max d]; the middle of the bounds). Shortest path: the slow mode is a
+    function u(m) of the Markov state alone, the Perron vector of M = diag(cont) P (a function
+    of m alone is shifted along the SOC unchanged, so M_pi u = lambda u under every policy pi);
+    the component alpha of d along it (weighted by M's left Perron vector, averaged over SOC)
+    would come back lambda^k alpha u in the sweeps to follow: their sum lambda / (1 - lambda)
+    alpha u is added at once. Neither changes the fixed point, only the sweeps to reach it."""
+    if options.variant == "discounted":
+        return lambda d: g / (1.0 - g) * 0.5 * (float(d.min()) + float(d.max()))
+    M = cont[:, None] * chain.dense()
+    vals, right = np.linalg.eig(M)
+    k = int(np.argmax(vals.real))
+    lam = float(vals[k].real)
+    if not 0.0 < lam < 1.0 - 1e-12:
+        return None
+    u = np.abs(right[:, k].real)
+    vals_l, left = np.linalg.eig(M.T)
+    w = np.abs(left[:, int(np.argmax(vals_l.real))].real)
+    scale = lam / (1.0 - lam) / float(w @ u)
+    return lambda d: (scale * float(w @ d.mean(axis=1))) * u[:, None]
 
 
 def _check_cases(cases, key: str):
@@ -308,7 +406,7 @@ def train_sdp(train_cases, spec: MarkovSpec | None = None, options: SdpOptions |
     stride = options.current_stride
     currents = np.asarray(first.problem.controls, dtype=float)
     shift_all = np.asarray(first.problem.shift)[0].astype(float)
-    L = stage_cost_table(cases, chain, soc_grid, stride)
+    L = stage_cost_table(cases, chain, soc_grid, stride, options.peak_feasible)
     phi, s = None, math.nan
     if options.variant == "shortest_path":
         s = options.terminal_s
@@ -317,22 +415,28 @@ def train_sdp(train_cases, spec: MarkovSpec | None = None, options: SdpOptions |
                 from ..causal.optimum import Optimum
                 optima = [Optimum(c) for c in cases]
             s = float(np.mean([o.s_initial for o in optima]))
+            if not (math.isfinite(s) and s > 0):
+                raise ConfigError(f"{options.key}.terminal_s: the training cycles' DP price of SOC_0 is undefined "
+                                  f"({s}); give the equivalence factor of the charge-balance cost")
         phi = terminal_cost(first.vehicle, soc_grid, ctx.soc_target, s)
+    t1 = time.perf_counter()
     res = value_iteration(L, shift_all[::stride], soc_grid, chain, options, phi)
+    t_iter = time.perf_counter() - t1
     if not res.converged:
         warn_user(f"SDP: value iteration stopped after {res.iterations} sweeps (sup-norm change {res.change:.3g} l "
                   f">= tol {options.tol:g}); raise {options.key}.max_iter or {options.key}.tol")
     return SdpPolicy(soc_grid=soc_grid, controls_A=currents[::stride].copy(), currents_A=currents,
                      shift=shift_all, policy=res.policy, J=res.J, EV=res.EV, chain=chain, options=options,
-                     training_cycles=[c.name for c in cases], training_s=time.perf_counter() - t0,
-                     iterations=res.iterations, change=res.change, converged=res.converged,
+                     training_cycles=[c.name for c in cases], training_s=time.perf_counter() - t0, iteration_s=t_iter,
+                     iterations=res.iterations, evaluation_sweeps=res.evaluation_sweeps, change=res.change,
+                     converged=res.converged,
                      architecture=first.architecture.name, dt_s=float(first.dt_s), soc_target=float(ctx.soc_target),
                      terminal_s=float(s))
 
 
 # --------------------------------------------------------------------------- the policy
-_CHAIN_ARRAYS = ("cells", "indptr", "indices", "probs", "p_end", "visits", "rep_case", "rep_step", "rep_speed_mps",
-                 "rep_demand_W", "nearest")
+_CHAIN_ARRAYS = ("cells", "indptr", "indices", "probs", "group", "beta", "g_indptr", "g_indices", "g_probs", "p_end", "visits", "rep_case", "rep_step", "rep_speed_mps",
+                 "rep_demand_W", "peak_case", "peak_step", "nearest")
 _ARRAYS = ("soc_grid", "controls_A", "currents_A", "shift", "policy", "J", "EV")
 KIND = "hevdp SDP policy"
 
@@ -343,7 +447,10 @@ class SdpPolicy:
     currents_A, shift: the case's current grid and the SOC increment of each current (the
     controller's next-SOC); policy (n_m, n_x): index into controls_A (-1: none admissible);
     J: the cost-to-go (l); EV: the expected continuation at each node (l); chain; options;
-    training_cycles, training_s (s), iterations, change (the last sup-norm change, l)."""
+    training_cycles, training_s (s: chain, stage costs, the training DP optima where
+    ``train_sdp`` solved them, and iteration), iteration_s (s: the value
+    iteration alone), iterations (Bellman sweeps), evaluation_sweeps (policy sweeps between
+    them), change (the last Bellman sweep's sup-norm change, l)."""
 
     soc_grid: np.ndarray
     controls_A: np.ndarray
@@ -356,7 +463,9 @@ class SdpPolicy:
     options: SdpOptions
     training_cycles: list
     training_s: float
+    iteration_s: float
     iterations: int
+    evaluation_sweeps: int
     change: float
     converged: bool
     architecture: str
@@ -397,6 +506,20 @@ class SdpPolicy:
         w = (x - self.soc_grid[i]) / (self.soc_grid[i + 1] - self.soc_grid[i])
         return float((1 - w) * self.controls_A[a] + w * self.controls_A[b])
 
+    def policy_map(self, speed_mps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The policy at one speed, for a heat map: (SOC grid (n_x), demand bin edges (W, the
+        spec's inner edges), currents (A, n_demand_bins x n_x) of the speed's bin; NaN in a
+        cell no training step visited or at a node with no admissible current)."""
+        spec = self.chain.spec
+        if spec is None:
+            raise ValueError("a cyclic chain has no bins")
+        sb = int(np.searchsorted(np.asarray(spec.speed_edges_mps), float(speed_mps), side="right"))
+        out = np.full((spec.n_demand, self.soc_grid.size), np.nan)
+        for m in np.flatnonzero(self.chain.cells // spec.n_demand == sb):
+            row = self.policy[m]
+            out[int(self.chain.cells[m] % spec.n_demand)] = np.where(row >= 0, self.controls_A[np.maximum(row, 0)], np.nan)
+        return self.soc_grid.copy(), np.asarray(spec.demand_edges_W, dtype=float), out
+
     def controller(self, mode: str = "lookahead") -> "SdpController":
         """A controller of the causal interface (``hevdp.causal.controller``) running this
         policy: ``mode`` "lookahead" or "table" (see the module doc)."""
@@ -409,7 +532,8 @@ class SdpPolicy:
         arrays = {n: getattr(self, n) for n in _ARRAYS} | {f"chain_{n}": getattr(self.chain, n) for n in _CHAIN_ARRAYS}
         spec = self.chain.spec
         meta = {"options": asdict(self.options), "training_cycles": list(self.training_cycles),
-                "training_s": self.training_s, "iterations": self.iterations, "change": self.change,
+                "training_s": self.training_s, "iteration_s": self.iteration_s, "iterations": self.iterations,
+                "evaluation_sweeps": self.evaluation_sweeps, "change": self.change,
                 "converged": self.converged, "architecture": self.architecture, "dt_s": self.dt_s,
                 "soc_target": self.soc_target, "terminal_s": self.terminal_s,
                 "soc_window": [float(self.soc_grid[0]), float(self.soc_grid[-1])], "soc_nodes": int(self.soc_grid.size),
@@ -432,7 +556,8 @@ class SdpPolicy:
             chain = MarkovChain(**{n: arrays[f"chain_{n}"] for n in _CHAIN_ARRAYS}, spec=spec)
             pol = cls(**{n: arrays[n] for n in _ARRAYS}, chain=chain, options=SdpOptions(**meta["options"]),
                       training_cycles=list(meta["training_cycles"]), training_s=float(meta["training_s"]),
-                      iterations=int(meta["iterations"]), change=float(meta["change"]),
+                      iteration_s=float(meta["iteration_s"]),
+                      iterations=int(meta["iterations"]), evaluation_sweeps=int(meta["evaluation_sweeps"]), change=float(meta["change"]),
                       converged=bool(meta["converged"]), architecture=str(meta["architecture"]),
                       dt_s=float(meta["dt_s"]), soc_target=float(meta["soc_target"]),
                       terminal_s=float(meta["terminal_s"]))
@@ -453,7 +578,9 @@ class SdpController:
     * "lookahead": the admissible current minimising the step's stage cost (the observation's
       ``stage_fuel_L``) plus EV[m] at the next SOC (interpolated; beyond the SDP's SOC window
       the edge value plus ``infeasible_cost_L``);
-    * "table": the policy's current at the SOC (``SdpPolicy.current``)."""
+    * "table": the policy's current at the SOC (``SdpPolicy.current``).
+
+    ``states_unseen``: the steps of the last run in a cell no training step visited."""
 
     def __init__(self, policy: SdpPolicy, mode: str = "lookahead"):
         if mode not in MODES:
@@ -471,6 +598,11 @@ class SdpController:
                               f"{context.architecture} one")
         if abs(context.dt_s - p.dt_s) > 1e-12:
             raise ConfigError(f"sdp: the policy was trained at dt = {p.dt_s:g} s, this run has {context.dt_s:g} s")
+        storage = getattr(context.vehicle, "battery", None)
+        if storage is not None and hasattr(storage, "soc_increment") and not np.allclose(
+                storage.soc_increment(p.currents_A, p.dt_s), p.shift, rtol=1e-9, atol=0.0):
+            raise ConfigError("sdp: the policy was trained on a battery of another capacity (its SOC moves "
+                              "otherwise per ampere); train it for this vehicle")
         self.context = context
         self.states_unseen = 0
 
