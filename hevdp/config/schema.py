@@ -597,14 +597,14 @@ class MarkovConfig(_Strict):
 
 
 class SdpConfig(_Strict):
-    """Value iteration of the stochastic DP (eq. 4.11). A key left null takes
+    """The iteration of the stochastic DP (eq. 4.11). A key left null takes
     ``hevdp.realtime.sdp.SdpOptions``'s default (docs/realtime.md)."""
 
     gamma: float | None = Field(None, gt=0, le=1, description="discount factor gamma of eq. 4.11, in (0, 1] "
                                                                 "(1: the shortest path only)")
-    tol: float | None = Field(None, gt=0, le=1, description="sup-norm change of the cost-to-go that ends value "
+    tol: float | None = Field(None, gt=0, le=1, description="sup-norm change of the cost-to-go that ends the "
                                                             "iteration, L")
-    max_iter: int | None = Field(None, ge=1, le=1000000, description="value-iteration sweeps at most")
+    max_iter: int | None = Field(None, ge=1, le=1000000, description="sweeps at most")
     soc_nodes: int | None = Field(None, ge=3, le=10000, description="nodes of the policy's uniform SOC grid")
     soc_min: float | None = Field(None, ge=0, le=1, description="lower end of the policy's SOC window (null: "
                                                                 "study.soc_min); below it the controller pays "
@@ -612,7 +612,7 @@ class SdpConfig(_Strict):
     soc_max: float | None = Field(None, ge=0, le=1, description="upper end of the policy's SOC window (null: "
                                                                 "study.soc_max), -")
     current_stride: int | None = Field(None, ge=1, le=1000, description="every n-th current of the case's grid is "
-                                                                        "a control of the value iteration")
+                                                                        "a control of the iteration")
     method: Literal["policy", "value"] | None = Field(None, description="policy: modified policy iteration; "
                                                                       "value: value iteration")
     terminal_s: float | None = Field(None, gt=0, le=100, description="shortest path: equivalence factor of the "
