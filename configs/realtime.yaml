@@ -6,8 +6,12 @@ name: realtime
 description: SDP, DP-horizon MPC, DP rules and A-ECMS trained on the other bus cycles, tested on one
 vehicle:
   base: vehicles/series_bus.yaml
+# Every bus cycle of the library the series bus can follow with a causal strategy: New York bus
+# and WVU interstate are infeasible for its DP (configs/cycle_library_causal.yaml), and on WVU
+# suburban every causal strategy runs out of power at t = 1237 s; as a training cycle its peaks
+# make the SDP hold the SOC at the window's top (6-10 % gaps on the others, docs/realtime.md).
 cycle:
-  name: [braunschweig, manhattan, orange_county]
+  name: [braunschweig, manhattan, orange_county, cbd, cbd14, wvu_city, nuremberg_r36]
   dt_s: 1.0
 objective:
   kind: fuel
