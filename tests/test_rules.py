@@ -60,7 +60,8 @@ def test_rules_run_as_a_controller_and_round_trip(trained, tmp_path):
 
 
 @pytest.mark.parametrize("kw, key", [({"train_cases": []}, "train_cases"), ({"soc_step": 0.0}, "soc_step"),
-                                     ({"demand_step_W": -1.0}, "demand_step_W")])
+                                     ({"demand_step_W": -1.0}, "demand_step_W"), ({"speed_step_mps": True}, "speed_step_mps"),
+                                     ({"demand_step_W": 1e-3}, "demand_step_W")])
 def test_bad_training_input_names_the_key(trained, kw, key):
     case, opt, _ = trained
     args = {"train_cases": [case], "optima": [opt]} | kw

@@ -35,6 +35,7 @@ from ..errors import ConfigError, InputError
 METHOD = "binned means of the DP optima's currents over (SOC, speed, demand power)"
 FALLBACK = "empty bin: the value of the nearest non-empty bin (Euclidean distance in bin units; ties: lower index)"
 KIND = "rule table"
+MAX_BINS = 2_000_000   # a table of 16 MB (and its fallback's distances) at most
 ARRAYS = ("soc_edges", "speed_edges_mps", "demand_edges_W", "current_A", "count")
 
 
@@ -136,7 +137,7 @@ def fit_rules(train_cases, optima=None, *, soc_step: float = 0.01, speed_step_mp
     if not cases:
         raise ConfigError(f"{where}train_cases: the training set is empty: give at least one case to fit the rules on")
     for key, v in (("soc_step", soc_step), ("speed_step_mps", speed_step_mps), ("demand_step_W", demand_step_W)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ConfigError(f"{where}{key}: expected a positive bin width, got {v!r}")
     if optima is not None and len(optima) != len(cases):
         raise ConfigError(f"{where}optima: {len(optima)} optima for {len(cases)} training cases")
@@ -148,6 +149,10 @@ def fit_rules(train_cases, optima=None, *, soc_step: float = 0.01, speed_step_mp
     u = np.concatenate([np.asarray(o.control, dtype=float) for o in opts])
     edges = (_edges(x, soc_step), _edges(v, speed_step_mps, floor0=True), _edges(p, demand_step_W))
     shape = tuple(e.size - 1 for e in edges)
+    if math.prod(shape) > MAX_BINS:
+        keys = " / ".join(f"{where}{k}" for k in ("soc_step", "speed_step_mps", "demand_step_W"))
+        raise ConfigError(f"{keys}: {' x '.join(map(str, shape))} bins over the training optima's range exceed "
+                          f"{MAX_BINS:,}: widen the bins")
     empty = RuleTable(*edges, np.zeros(shape), np.zeros(shape, dtype=np.int64), ())
     flat = np.ravel_multi_index(empty.index(x, v, p), shape)
     size = int(np.prod(shape))
