@@ -4,6 +4,7 @@ preview it is the DP optimum; its gap falls as the horizon grows; bad options na
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,19 +18,21 @@ from hevdp.realtime.mpc import MpcController
 
 from conftest import braunschweig_head
 
+ROOT = Path(__file__).resolve().parents[1]
+
 # a narrow SOC window and a coarse current grid keep the horizon DPs small
 SMALL = {"solver.current_step_A": 10.0, "solver.soc_step": 1e-3, "solver.iterations": 1, "solver.method": "dp",
          "study.soc0": 0.85, "study.soc0_values": [0.85], "study.soc_final": 0.85, "study.soc_min": 0.78, "study.soc_max": 0.92}
 
 
-def head_case(tmp_path, seconds: int, speed=None):
+def head_case(tmp_path, seconds: int, speed=None, config="causal"):
     p = braunschweig_head(seconds, tmp_path)
     if speed is not None:   # the same head with another speed trace (km/h per sample)
         d = np.loadtxt(p, delimiter=",", skiprows=1)
         d[:, 1] = speed(d[:, 1])
         p = p.with_name(f"alt{seconds}.csv")
         np.savetxt(p, d, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
-    ls = hevdp.load_scenario("causal", SMALL | {"cycle.name": str(p)})
+    ls = hevdp.load_scenario(config, SMALL | {"cycle.name": str(p)})
     return make_case(ls.scenario, ls.base_dir)
 
 
@@ -45,6 +48,21 @@ def test_whole_cycle_horizon_with_preview_is_the_dp_optimum(tmp_path):
     assert sim.stage_cost.sum() == pytest.approx(sol.cost, rel=1e-12)
     assert mpc.fallbacks == 0 and mpc.ecms_steps == 0
     assert np.all(np.isfinite(mpc.step_times_s)) and mpc.timing()["step_max_s"] > 0
+
+
+def test_whole_cycle_horizon_on_the_fuel_cell_bus_is_its_dp_optimum(tmp_path):
+    """The fuel-cell bus runs the series bus's one-state model with its own tables; the parallel
+    bus's model reads per-stage tables by the time step, which a horizon slice cannot: refused."""
+    case = head_case(tmp_path, 40, config=str(ROOT / "configs/causal_fuelcell.yaml"))
+    p = case.problem
+    sol = dp.solve(p, dp.StageGrids.full(*p.x_bounds, 1e-3, p.n_stages))
+    sim = simulate(MpcController(1e9, equivalence_factor=2.5, soc_window=None).bind(case), case)
+    np.testing.assert_array_equal(sim.control_index, sol.control_index)
+    sim = simulate(MpcController(10, "constant_speed", equivalence_factor=2.5).bind(case), case)
+    assert np.isfinite(sim.stage_cost.sum())
+    par = head_case(tmp_path, 40, config=str(ROOT / "configs/causal_parallel.yaml"))
+    with pytest.raises(hevdp.ConfigError, match="per-stage tables"):
+        MpcController(10, equivalence_factor=2.5).bind(par)
 
 
 def test_gap_falls_as_the_preview_horizon_grows(tmp_path):

@@ -12,8 +12,8 @@ case's DP problem (model, stage cost, current grid, SOC increments: the stage co
 simulator applies), called on the horizon's slice of the problem's arrays with a preallocated
 cost-to-go array. The horizon's SOC grid is a window of ``soc_window`` around the present SOC
 (the whole SOC range when None), narrowed to the states the horizon can reach at the
-grid's largest currents, with spacing ``soc_step`` (the series and fuel-cell buses: the
-currents tried per stage narrowed to those admissible at the window's open-circuit voltages); ``current_stride`` takes every n-th
+grid's largest currents, with spacing ``soc_step`` (the currents tried per stage narrowed to
+those admissible at the window's open-circuit voltages); ``current_stride`` takes every n-th
 current of the grid.
 
 Forecasts of the demand over stages 1 .. H - 1 of the horizon (stage 0 is the present, known
@@ -28,9 +28,11 @@ exactly: the observation's stage costs are computed from it):
   states' representative rows (a certainty-equivalent forecast; the chain's key-off is not
   used: the horizon ends with the cycle, whose length is known).
 
-The forecasts other than the preview take the series and fuel-cell buses (exogenous inputs
-that are powers, so that a mean of rows is a demand); their control ranges are those of the
-forecast rows at any SOC (``hevdp.vehicles.soc.admissible_control_range``).
+The controller takes the series and fuel-cell buses (their one-state model reads the stage
+only through its exogenous inputs, which are powers: a slice of the problem is a problem, a
+mean of rows a demand; the parallel bus's model reads per-stage tables by the time step). The
+forecasts' control ranges are those of the forecast rows at any SOC
+(``hevdp.vehicles.soc.admissible_control_range``).
 
 Terminal cost at the horizon's end x_H, litres of fuel: ``equivalence_factor`` s (a number or
 one per time step, e.g. the DP's s(k) of eq. 3.42, ``Optimum.s_dp``, which prices the SOC of
@@ -135,6 +137,11 @@ class MpcController:
             raise ConfigError(f"{w}horizon_s: {self.horizon_s:g} s is not a whole number of time steps "
                               f"({dt:g} s)")
         c.H = min(steps, c.N)
+        if p.model is not sd.SOC:
+            raise ConfigError(f"{self.name}: the horizon DP runs the engine on the horizon's slice of the problem, "
+                              f"which takes a model whose stage cost reads the stage through its exogenous inputs "
+                              f"only (the series and fuel-cell buses); this case's {case.architecture.name} model "
+                              f"reads per-stage tables by the time step")
         c.kern, (model, c.P, c.T) = core.kernels(p), core.kernel_model(p)
         S, U, W, c.nf = model
         st = self.current_stride
@@ -172,8 +179,7 @@ class MpcController:
             c.s_per_step = hold_nan(s[:c.N], fill)
         else:
             c.s_per_step = None
-        # the control ranges of the SOC window: the series and fuel-cell buses' range function
-        c.narrow = p.model is sd.SOC and width < c.hi - c.lo
+        c.narrow = width < c.hi - c.lo       # the control ranges of the SOC window
         if c.narrow:
             c.ocv = np.ascontiguousarray(c.T.ocv, dtype=float)
             c.ocv_soc = np.linspace(0.0, 1.0, c.ocv.size)
@@ -193,10 +199,6 @@ class MpcController:
         from ..vehicles.series.powertrain import traction_demand
         from ..vehicles.series.problems import stage_exo
 
-        if case.problem.model is not sd.SOC:
-            raise ConfigError(f"{self.where}forecast: {self.forecast} takes the series and fuel-cell buses' one-state "
-                              f"model (exogenous inputs that are powers); this case's {case.architecture.name} "
-                              f"problem is another")
         self.Wbuf = np.empty((self.H, self.W.shape[1]))
         self.JRbuf = np.empty((self.H, 2), dtype=np.int64)
         if self.forecast == "constant_speed":
