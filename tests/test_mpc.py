@@ -145,7 +145,7 @@ def test_markov_forecast_of_the_cycle_itself_is_the_preview(tmp_path):
 @pytest.mark.parametrize("kw, key", [
     ({"forecast": "markov"}, "chain"),
     ({"horizon_s": 0}, "horizon_s"), ({"horizon_s": -10}, "horizon_s"), ({"horizon_s": math.nan}, "horizon_s"),
-    ({"horizon_s": "ten"}, "horizon_s"), ({"forecast": "crystal_ball"}, "forecast"),
+    ({"horizon_s": "ten"}, "horizon_s"), ({"horizon_s": True}, "horizon_s"), ({"forecast": "crystal_ball"}, "forecast"),
     ({"soc_window": 0.0}, "soc_window"), ({"current_stride": 1.5}, "current_stride"),
     ({"equivalence_factor": None}, "equivalence_factor"), ({"terminal": 3.0, "equivalence_factor": None}, "terminal"),
 ])

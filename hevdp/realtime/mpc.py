@@ -45,7 +45,7 @@ the whole cycle and the preview, every step solves the rest of the cycle's DP, a
 the DP optimum on the horizon's grid. Where the final band cannot be met from the forecast
 (a wrong forecast), the terminal cost serves instead; where no current is admissible in the
 horizon DP at all, the current of least equivalent fuel power of the present step (ECMS with
-the terminal's s) is applied.
+the terminal's s; the least fuel with a callable terminal) is applied.
 """
 
 from __future__ import annotations
@@ -69,6 +69,8 @@ SPEED_TABLE_STEP_MPS = 0.05   # speed resolution of the constant-speed forecast'
 
 
 def _check_positive(value, key: str, where: str, integer: bool = False) -> float:
+    if isinstance(value, bool):
+        raise ConfigError(f"{where}{key}: expected a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
