@@ -7,7 +7,7 @@ HEVDP  := $(BIN)/hevdp
 # Extra cycle folders (cycles/PROVENANCE.md); the shared data set's copies if present.
 export HEVDP_CYCLE_PATH ?= $(shell [ -d ../shared/cycles ] && cd ../shared/cycles && pwd)
 
-.PHONY: run test bench setup reproduce reproduce-quick models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop causal architectures cycle-library clean help
+.PHONY: run test bench setup reproduce reproduce-quick models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop causal realtime architectures cycle-library clean help
 
 help:
 	@echo "make test       set up .venv and run the test suite"
@@ -108,6 +108,11 @@ causal: $(STAMP)
 	$(HEVDP) run configs/causal.yaml --out results/causal --force $(TABLES)
 	$(HEVDP) run configs/causal_fuelcell.yaml --out results/causal_fuelcell --force $(TABLES)
 	$(HEVDP) run configs/causal_parallel.yaml --out results/causal_parallel --force $(TABLES)
+
+# SDP, shortest-path SDP, DP-horizon MPC, DP rules and A-ECMS, each trained on the other bus cycles and
+# tested on the one left out, against its DP optimum (docs/realtime.md)
+realtime: $(STAMP)
+	$(HEVDP) run configs/realtime.yaml --out results/realtime --force $(TABLES)
 
 # the tables of a finished cost run into results/tables/ again (resumed: no case is solved again)
 cost-tables: $(STAMP)

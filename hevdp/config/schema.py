@@ -618,6 +618,161 @@ class CausalConfig(_Strict):
         return v
 
 
+REALTIME_STRATEGIES = ("sdp", "sdp_shortest_path", "mpc_preview", "mpc_forecast", "rules", "aecms")
+
+
+def _increasing(v: list[float]) -> list[float]:
+    if len(v) < 1 or any(b <= a for a, b in zip(v, v[1:])):
+        raise ValueError("needs one or more edges in increasing order")
+    return v
+
+
+class MarkovConfig(_Strict):
+    """The disturbance's Markov chain of the stochastic DP (thesis 4.2, eq. 4.9): its state is
+    the bin of (speed, demand power), transitions counted over the training cycles' steps. A key
+    left null takes ``hevdp.realtime.markov.MarkovSpec``'s default (docs/realtime.md)."""
+
+    speed_edges_mps: list[float] | None = Field(None, description="inner edges of the speed bins, m/s")
+    demand_edges_kW: list[float] | None = Field(None, description="inner edges of the demand-power bins "
+                                                                  "(source + battery), kW")
+    smoothing: float | None = Field(None, ge=0, le=1e6, description="pseudo-counts per row spread over unseen "
+                                                                     "transitions to the same or a neighbouring speed bin")
+
+    @field_validator("speed_edges_mps", "demand_edges_kW")
+    @classmethod
+    def _edges(cls, v):
+        return None if v is None else _increasing(v)
+
+
+class SdpConfig(_Strict):
+    """The iteration of the stochastic DP (eq. 4.11). A key left null takes
+    ``hevdp.realtime.sdp.SdpOptions``'s default (docs/realtime.md)."""
+
+    gamma: float | None = Field(None, gt=0, le=1, description="discount factor gamma of eq. 4.11, in (0, 1] "
+                                                                "(1: the shortest path only)")
+    tol: float | None = Field(None, gt=0, le=1, description="sup-norm change of the cost-to-go that ends the "
+                                                            "iteration, L")
+    max_iter: int | None = Field(None, ge=1, le=1000000, description="sweeps at most")
+    soc_nodes: int | None = Field(None, ge=3, le=10000, description="nodes of the policy's uniform SOC grid")
+    soc_min: float | None = Field(None, ge=0, le=1, description="lower end of the policy's SOC window (null: "
+                                                                "study.soc_min); below it the controller pays "
+                                                                "a penalty, -")
+    soc_max: float | None = Field(None, ge=0, le=1, description="upper end of the policy's SOC window (null: "
+                                                                "study.soc_max), -")
+    current_stride: int | None = Field(None, ge=1, le=1000, description="every n-th current of the case's grid is "
+                                                                        "a control of the iteration")
+    method: Literal["policy", "value"] | None = Field(None, description="policy: modified policy iteration; "
+                                                                      "value: value iteration")
+    terminal_s: float | None = Field(None, gt=0, le=100, description="shortest path: equivalence factor of the "
+                                                                     "charge-balance cost at key-off (null: the mean "
+                                                                     "DP price s(0) of the training cycles)")
+
+
+class MpcConfig(_Strict):
+    """DP over a receding horizon (thesis 3.3.2): at each step a DP over the next H s of a
+    forecast demand, the first control applied. A key left null takes
+    ``hevdp.realtime.mpc.MpcController``'s default (docs/realtime.md)."""
+
+    horizons_s: list[float] = Field(default_factory=lambda: [10.0, 30.0, 60.0], description="horizons H, s")
+    preview_horizons_s: list[float] | None = Field(None, description="horizons of mpc_preview, s (null: horizons_s); "
+                                                                     "longer ones show the preview's approach to "
+                                                                     "the optimum")
+    forecasts: list[Literal["constant_speed", "markov"]] = Field(
+        default_factory=lambda: ["constant_speed", "markov"],
+        description="the causal forecasts of mpc_forecast, one row each (mpc_preview: the cycle itself); markov: the "
+                    "expected demand of the training cycles' Markov chain")
+    terminal: Literal["equivalence", "sdp"] = Field(
+        "equivalence", description="terminal cost at the horizon's end: A-ECMS's s_0 (from the training cycles) "
+                                   "times the battery energy used, or the discounted SDP's cost-to-go")
+    soc_step: float | None = Field(None, gt=0, le=0.1, description="SOC grid spacing of each horizon's DP, - "
+                                                                   "(null: solver.soc_step)")
+    soc_window: float | None = Field(None, gt=0, le=1, description="half-width of the horizon's SOC grid around "
+                                                                   "the present SOC, -")
+    current_stride: int | None = Field(None, ge=1, le=1000, description="every n-th current of the grid is a "
+                                                                        "control of the horizon's DP")
+
+    @field_validator("horizons_s", "preview_horizons_s")
+    @classmethod
+    def _horizons(cls, v):
+        if v is None:
+            return v
+        if not v or any(h <= 0 for h in v):
+            raise ValueError("needs one or more horizons > 0")
+        return v
+
+    @field_validator("forecasts")
+    @classmethod
+    def _forecasts(cls, v):
+        if not v:
+            raise ValueError("needs one or more forecasts")
+        return list(dict.fromkeys(v))
+
+
+class RulesConfig(_Strict):
+    """A look-up table current(SOC, v, P_DEM) of the DP optima of the training cycles (3.3.3).
+    A key left null takes ``hevdp.realtime.rules.fit_rules``' default (docs/realtime.md)."""
+
+    soc_step: float | None = Field(None, gt=0, le=1, description="SOC bin width, -")
+    speed_step_mps: float | None = Field(None, gt=0, le=50, description="speed bin width, m/s")
+    demand_step_kW: float | None = Field(None, gt=0, le=1e3, description="demand-power bin width, kW")
+
+
+class RealtimeAecmsConfig(_Strict):
+    """The A-ECMS of eq. 3.43-3.44 as the baseline; s_0 from the training cycles."""
+
+    soc_ref: float = Field(0.85, ge=0, le=1, description="SOC_ref of eq. 3.43, -")
+    soc_min: float = Field(0.75, ge=0, lt=1, description="SOC_min of eq. 3.43, -")
+    n_soc: int = Field(1, ge=0, le=10, description="order n_SOC of the P-term")
+    soc_tol: float = Field(0.01, gt=0, le=1, description="SOC_tol of the I-term's tanh, -")
+
+    @model_validator(mode="after")
+    def _check(self):
+        if not self.soc_min < self.soc_ref:
+            raise ValueError(f"soc_min ({self.soc_min:g}) must be < soc_ref ({self.soc_ref:g})")
+        return self
+
+
+class RealtimeConfig(_Strict):
+    """Real-time strategies from the optimum, trained on some cycles and tested on others
+    (docs/realtime.md)."""
+
+    strategies: list[Literal[REALTIME_STRATEGIES]] = Field(default_factory=lambda: list(REALTIME_STRATEGIES),
+                                                           description="strategies to train and test")
+    split: Literal["leave_one_out", "fixed"] = Field(
+        "leave_one_out", description="leave_one_out: each cycle of cycle.name tested, trained on the other cycles of "
+                                     "train_cycles; fixed: trained on train_cycles, tested on cycle.name")
+    train_cycles: list[str] | None = Field(None, description="the training cycles (leave_one_out: the pool, null: "
+                                                             "cycle.name; fixed: required, none of cycle.name)")
+    markov: MarkovConfig = MarkovConfig()
+    sdp: SdpConfig = SdpConfig()
+    shortest_path: SdpConfig = Field(SdpConfig(), description="the shortest-path SDP (key-off ends every trip: "
+                                                              "gamma 1 allowed)")
+    mpc: MpcConfig = MpcConfig()
+    rules: RulesConfig = RulesConfig()
+    ecms: EcmsConfig = EcmsConfig()
+    aecms: RealtimeAecmsConfig = RealtimeAecmsConfig()
+
+    @field_validator("strategies")
+    @classmethod
+    def _nonempty(cls, v):
+        if not v:
+            raise ValueError("needs one or more strategies")
+        return v
+
+    @field_validator("train_cycles")
+    @classmethod
+    def _train(cls, v):
+        if v is not None and not v:
+            raise ValueError("the training set is empty: needs one or more cycles (or null: the cycles of cycle.name)")
+        return v
+
+    @model_validator(mode="after")
+    def _fixed(self):
+        if self.split == "fixed" and self.train_cycles is None:
+            raise ValueError("train_cycles: split fixed needs the training set (the cycles to train on)")
+        return self
+
+
 class ArchitecturesConfig(_Strict):
     """Comparison of vehicle architectures at equal battery (docs/architectures.md)."""
 
@@ -643,6 +798,7 @@ class StudyConfig(_Strict):
     motors: MotorSizingConfig = MotorSizingConfig()
     causal: CausalConfig = CausalConfig()
     architectures: ArchitecturesConfig = ArchitecturesConfig()
+    realtime: RealtimeConfig = RealtimeConfig()
     soc0: float = Field(0.85, ge=0, le=1, description="initial SOC")
     soc_final: float | None = Field(0.85, ge=0, le=1, description="final SOC (null: free, periodic study)")
     soc_min: float = Field(0.0, ge=0, lt=1, description="lowest admissible SOC")
@@ -667,6 +823,9 @@ class StudyConfig(_Strict):
                 if not self.soc_min <= v <= self.soc_max:
                     raise ValueError(f"study.causal.{key} = {v:g} outside the SOC window [soc_min, soc_max] = "
                                      f"[{self.soc_min:g}, {self.soc_max:g}]")
+        if self.kind == "realtime" and not self.soc_min <= self.realtime.aecms.soc_ref <= self.soc_max:
+            raise ValueError(f"study.realtime.aecms.soc_ref = {self.realtime.aecms.soc_ref:g} outside the SOC window "
+                             f"[soc_min, soc_max] = [{self.soc_min:g}, {self.soc_max:g}]")
         return self
 
 
