@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from hevdp.vehicles import ocv_table
 from hevdp.vehicles.series import dp_model as sd
 
 
@@ -37,7 +38,7 @@ class BusStepParams(NamedTuple):
 def bus_step(k, soc, u, w, P):
     """u the battery current, A; w = (P_aux + P_dc,lo, P_aux + P_dc,hi), W; P: BusStepParams
     (as series_dp's p and t)."""
-    ocv = sd._ocv(soc, P, P)
+    ocv = ocv_table.ocv_at(soc, P)
     i_lo = -min(P.imax_ch, max((P.uocmax - ocv) / P.r, 0.0))
     i_hi = min(P.imax_dis, max((ocv - P.umin) / P.r, 0.0))
     pb = ocv * u - P.r * u * u

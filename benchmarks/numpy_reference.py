@@ -52,7 +52,7 @@ class NumpySolution:
 def features(x: np.ndarray, P: np.ndarray, T: np.ndarray):
     """(U_oc, most negative admissible current, largest admissible current) per state."""
     n = T.ocv.size
-    # _ocv: linear in a table uniform in SOC, clamped at both ends
+    # ocv_table.ocv_at: linear in a table uniform in SOC, clamped at both ends
     uoc = np.interp(x * (n - 1), np.arange(n, dtype=float), T.ocv)
     r = P.r
     imin = -np.minimum(P.imax_ch, np.maximum((P.uocmax - uoc) / r, 0.0))
