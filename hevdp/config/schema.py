@@ -6,11 +6,11 @@ from __future__ import annotations
 import copy
 import re
 from functools import lru_cache
-from typing import Annotated, Any, ClassVar, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal, TypeVar, Union
 
 import yaml
 
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 
 from ..errors import warn_user
 from .studies import KINDS
@@ -579,43 +579,56 @@ class EcmsConfig(_Strict):
         return self
 
 
-class AecmsConfig(_Strict):
-    """Adaptive ECMS, eq. 3.43-3.44: s(t) = s_0 p_p(SOC) p_i(SOC)."""
+class AecmsTerms(_Strict):
+    """The SOC terms of adaptive ECMS, eq. 3.43-3.44: s(t) = s_0 p_p(SOC) p_i(SOC)."""
 
-    s0: float | None = Field(None, gt=0, le=100, description="initial/base equivalence factor s_0, - "
-                                                              "(null: the ECMS optimum of each training cycle)")
-    train_cycles: list[str] | None = Field(None, description="cycles whose constant-s optimum gives s_0 "
-                                                              "(null: the case's own cycle)")
     soc_ref: float = Field(0.85, ge=0, le=1, description="SOC_ref of eq. 3.43, -")
     soc_min: float = Field(0.75, ge=0, lt=1, description="SOC_min of eq. 3.43 (scales the P-term), -")
     n_soc: int = Field(1, ge=0, le=10, description="order n_SOC of the P-term (exponent 2 n_SOC + 1)")
     soc_tol: float = Field(0.01, gt=0, le=1, description="SOC_tol of the I-term's tanh, -")
 
     @model_validator(mode="after")
-    def _check(self):
+    def _check_terms(self):
         if not self.soc_min < self.soc_ref:
             raise ValueError(f"soc_min ({self.soc_min:g}) must be < soc_ref ({self.soc_ref:g})")
+        return self
+
+
+class AecmsConfig(AecmsTerms):
+    """Adaptive ECMS, eq. 3.43-3.44: s(t) = s_0 p_p(SOC) p_i(SOC)."""
+
+    s0: float | None = Field(None, gt=0, le=100, description="initial/base equivalence factor s_0, - "
+                                                              "(null: the ECMS optimum of each training cycle)")
+    train_cycles: list[str] | None = Field(None, description="cycles whose constant-s optimum gives s_0 "
+                                                              "(null: the case's own cycle)")
+
+    @model_validator(mode="after")
+    def _check(self):
         if self.train_cycles is not None and not self.train_cycles:
             raise ValueError("train_cycles needs one or more cycles (or null)")
         return self
 
 
+def _some(v: list) -> list:
+    if not v:
+        raise ValueError("needs one or more strategies")
+    return v
+
+
+_S = TypeVar("_S")
+Strategies = Annotated[list[_S], AfterValidator(_some)]   # Strategies[Literal[...]]: one or more of them
+
+
 class CausalConfig(_Strict):
     """Causal operating strategies benchmarked against the DP optimum (thesis ch. 3, docs/causal.md)."""
 
-    strategies: list[Literal[STRATEGIES]] = Field(default_factory=lambda: list(STRATEGIES),
+    strategies: Strategies[Literal[STRATEGIES]] = Field(default_factory=lambda: list(STRATEGIES),
                                                   description="strategies to simulate")
     thermostat: ThermostatConfig = ThermostatConfig()
     power_follower: PowerFollowerConfig = PowerFollowerConfig()
     ecms: EcmsConfig = EcmsConfig()
     aecms: AecmsConfig = AecmsConfig()
 
-    @field_validator("strategies")
-    @classmethod
-    def _nonempty(cls, v):
-        if not v:
-            raise ValueError("needs one or more strategies")
-        return v
 
 
 REALTIME_STRATEGIES = ("sdp", "sdp_shortest_path", "mpc_preview", "mpc_forecast", "rules", "aecms")
@@ -717,26 +730,15 @@ class RulesConfig(_Strict):
     demand_step_kW: float | None = Field(None, gt=0, le=1e3, description="demand-power bin width, kW")
 
 
-class RealtimeAecmsConfig(_Strict):
+class RealtimeAecmsConfig(AecmsTerms):
     """The A-ECMS of eq. 3.43-3.44 as the baseline; s_0 from the training cycles."""
-
-    soc_ref: float = Field(0.85, ge=0, le=1, description="SOC_ref of eq. 3.43, -")
-    soc_min: float = Field(0.75, ge=0, lt=1, description="SOC_min of eq. 3.43, -")
-    n_soc: int = Field(1, ge=0, le=10, description="order n_SOC of the P-term")
-    soc_tol: float = Field(0.01, gt=0, le=1, description="SOC_tol of the I-term's tanh, -")
-
-    @model_validator(mode="after")
-    def _check(self):
-        if not self.soc_min < self.soc_ref:
-            raise ValueError(f"soc_min ({self.soc_min:g}) must be < soc_ref ({self.soc_ref:g})")
-        return self
 
 
 class RealtimeConfig(_Strict):
     """Real-time strategies from the optimum, trained on some cycles and tested on others
     (docs/realtime.md)."""
 
-    strategies: list[Literal[REALTIME_STRATEGIES]] = Field(default_factory=lambda: list(REALTIME_STRATEGIES),
+    strategies: Strategies[Literal[REALTIME_STRATEGIES]] = Field(default_factory=lambda: list(REALTIME_STRATEGIES),
                                                            description="strategies to train and test")
     split: Literal["leave_one_out", "fixed"] = Field(
         "leave_one_out", description="leave_one_out: each cycle of cycle.name tested, trained on the other cycles of "
@@ -751,13 +753,6 @@ class RealtimeConfig(_Strict):
     rules: RulesConfig = RulesConfig()
     ecms: EcmsConfig = EcmsConfig()
     aecms: RealtimeAecmsConfig = RealtimeAecmsConfig()
-
-    @field_validator("strategies")
-    @classmethod
-    def _nonempty(cls, v):
-        if not v:
-            raise ValueError("needs one or more strategies")
-        return v
 
     @field_validator("train_cycles")
     @classmethod

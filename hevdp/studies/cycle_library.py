@@ -14,6 +14,7 @@ import pandas as pd
 from ..cycles import kinematics, load_cycle
 from ..errors import InputError
 from ..io.text import write_text_atomic
+from .tail import cell
 
 ARCH_DIR, CAUSAL_DIR = "architectures", "causal"
 
@@ -52,10 +53,6 @@ def library_table(arch: pd.DataFrame, causal: pd.DataFrame | None) -> pd.DataFra
     return df.sort_values(["_c", "_a"], kind="stable").drop(columns=["_c", "_a"]).reset_index(drop=True)
 
 
-def _f(v, fmt: str) -> str:
-    return "" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, fmt)
-
-
 def markdown(df: pd.DataFrame) -> str:
     lines = ["# The bus cycles of the library: fuel-optimal DP of three architectures at equal battery", "",
              "Fuel: diesel litres per 100 km (fuel cell: diesel equivalent of its hydrogen, equal LHV energy). "
@@ -76,7 +73,7 @@ def markdown(df: pd.DataFrame) -> str:
                      f"{r['battery_throughput_Ah'] / r['length_km']:.2f} | {100 * r['source_on_share']:.0f} | "
                      f"{r['source_mean_power_on_kW']:.1f} | {100 * r['source_efficiency']:.1f} | "
                      f"{r.get('best_causal', '') if isinstance(r.get('best_causal'), str) else ''} | "
-                     f"{_f(r.get('best_causal_gap_pct', np.nan), '.2f')} |")
+                     f"{cell(r.get('best_causal_gap_pct', np.nan), '.2f')} |")
     return "\n".join(lines) + "\n"
 
 

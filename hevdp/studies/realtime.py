@@ -33,7 +33,7 @@ from ..runner.cases import Case, NAN_MEANS_UNDEFINED
 from ..runner.sweep import run_sweep, trajectory_paths
 from ..vehicles import architecture_of, case_cycle, case_setup
 from ..vehicles.case import resolve_cycles
-from .tail import finish
+from .tail import cell, finish
 
 SUMMARY_COLUMNS = ["architecture", "cycle", "strategy", "horizon_s", "forecast", "fuel_L", "fuel_corrected_L",
                    "gap_to_optimum_pct", "soc_final", "training_s", "policy_bytes", "step_time_mean_s",
@@ -390,10 +390,6 @@ def _speed_label(edges, b: int) -> str:
 
 
 # --------------------------------------------------------------------------- tables
-def _f(v, fmt: str) -> str:
-    return "" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, fmt)
-
-
 def realtime_tables(summary: pd.DataFrame) -> str:
     """The leave-one-out table (one row per test cycle and strategy) and the gaps as a matrix."""
     lines = ["# Real-time strategies against the DP optimum: trained on the other cycles, tested on one", "",
@@ -411,8 +407,8 @@ def realtime_tables(summary: pd.DataFrame) -> str:
             continue
         lines.append(f"| {r['cycle']} | {r['strategy']} | {r['train_cycles']} | {r['gap_to_optimum_pct']:.2f} | "
                      f"{r['fuel_L']:.4f} | {r['fuel_corrected_L']:.4f} | {r['soc_final']:.4f} | "
-                     f"{_f(r['training_s'], '.2f')} | {int(r['policy_bytes'])} | "
-                     f"{_f(1e3 * r['step_time_mean_s'], '.3f')} | {_f(1e3 * r['step_time_max_s'], '.3f')} |")
+                     f"{cell(r['training_s'], '.2f')} | {int(r['policy_bytes'])} | "
+                     f"{cell(1e3 * r['step_time_mean_s'], '.3f')} | {cell(1e3 * r['step_time_max_s'], '.3f')} |")
     ok = summary[summary["feasible"] & (summary["strategy"] != "dp_optimum")]
     if not ok.empty:
         piv = ok.pivot_table(index="strategy", columns="cycle", values="gap_to_optimum_pct", aggfunc="first")
@@ -420,7 +416,7 @@ def realtime_tables(summary: pd.DataFrame) -> str:
         lines += ["", "## Gap to the optimum (%) per held-out cycle", "",
                   "| strategy | " + " | ".join(piv.columns) + " | mean |", "|---|" + "---|" * (len(piv.columns) + 1)]
         for s, r in piv.iterrows():
-            lines.append(f"| {s} | " + " | ".join(_f(v, ".2f") for v in r) + f" | {_f(float(np.nanmean(r)), '.2f')} |")
+            lines.append(f"| {s} | " + " | ".join(cell(v, ".2f") for v in r) + f" | {cell(float(np.nanmean(r)), '.2f')} |")
     return "\n".join(lines) + "\n"
 
 

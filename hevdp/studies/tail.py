@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 import pandas as pd
 
 from ..config.loader import LoadedScenario
@@ -46,3 +47,8 @@ def share_tables(tables: Path, dest: Path, names: dict[str, str] | None = None) 
     pick = names if names is not None else {p.name: p.name for p in sorted(tables.glob("*.md"))}
     return [write_text_atomic(dest / there, (tables / here).read_text(encoding="utf-8"))
             for here, there in pick.items() if (tables / here).is_file()]
+
+
+def cell(value, fmt: str) -> str:
+    """A table cell: ``value`` formatted by ``fmt``; empty for None and non-finite numbers."""
+    return "" if value is None or (isinstance(value, float) and not np.isfinite(value)) else format(value, fmt)
