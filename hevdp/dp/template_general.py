@@ -90,8 +90,8 @@ def _value1(k, x, u, w, P, nxt, d, n, pen):
 def _value_of(k, x, y, j, ctx):
     """The value of control combination j at state x (one state, ctx of 6: y ignored) or (x, y)
     (two states, ctx of 7), inadmissible +inf: ``_value1`` or ``_value2``, chosen when numba
-    types the call."""
-    raise NotImplementedError("compiled only")
+    types the call (``@overload``: numba code, never run by Python)."""
+    raise TypeError("_value_of is numba code: call it from a compiled function")
 
 
 @overload(_value_of)
