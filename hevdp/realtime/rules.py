@@ -116,10 +116,15 @@ class RuleController:
         return float(self.table.lookup(obs.soc, obs.speed_mps, obs.demand_power_W))
 
 
-def _edges(values: np.ndarray, step: float, floor0: bool = False) -> np.ndarray:
+def _bins(values: np.ndarray, step: float, floor0: bool = False) -> tuple[float, int]:
+    """The first edge and the number of bins of width ``step`` that cover ``values``."""
     lo = 0.0 if floor0 else math.floor(float(values.min()) / step) * step
     hi = math.floor(float(values.max()) / step) * step + step
-    return lo + step * np.arange(int(round((hi - lo) / step)) + 1)
+    return lo, int(round((hi - lo) / step))
+
+
+def _edges(lo: float, n: int, step: float) -> np.ndarray:
+    return lo + step * np.arange(n + 1)
 
 
 def fit_rules(train_cases, optima=None, *, soc_step: float = 0.01, speed_step_mps: float = 2.0,
@@ -147,12 +152,14 @@ def fit_rules(train_cases, optima=None, *, soc_step: float = 0.01, speed_step_mp
     v = np.concatenate([np.asarray(c.speed_mps, dtype=float) for c in cases])
     p = np.concatenate([np.asarray(c.demand_W, dtype=float) for c in cases])
     u = np.concatenate([np.asarray(o.control, dtype=float) for o in opts])
-    edges = (_edges(x, soc_step), _edges(v, speed_step_mps, floor0=True), _edges(p, demand_step_W))
-    shape = tuple(e.size - 1 for e in edges)
-    if math.prod(shape) > MAX_BINS:
+    steps = (soc_step, speed_step_mps, demand_step_W)
+    bins = (_bins(x, soc_step), _bins(v, speed_step_mps, floor0=True), _bins(p, demand_step_W))
+    shape = tuple(n for _, n in bins)
+    if math.prod(shape) > MAX_BINS:   # checked before any edge is allocated
         keys = " / ".join(f"{where}{k}" for k in ("soc_step", "speed_step_mps", "demand_step_W"))
         raise ConfigError(f"{keys}: {' x '.join(map(str, shape))} bins over the training optima's range exceed "
                           f"{MAX_BINS:,}: widen the bins")
+    edges = tuple(_edges(lo, n, d) for (lo, n), d in zip(bins, steps))
     empty = RuleTable(*edges, np.zeros(shape), np.zeros(shape, dtype=np.int64), ())
     flat = np.ravel_multi_index(empty.index(x, v, p), shape)
     size = int(np.prod(shape))
