@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InfeasibleError
+from ..io.text import atomic_path
 from .case import CausalCase, engine_starts, source_power_signal_W
 from .strategies import Simulation, battery_energy_J, dp_equivalence_factor
 
@@ -56,18 +55,6 @@ def problem_key(case: CausalCase) -> str:
     spec = find_spec(p.model.cost.py_func.__module__)
     h.update(Path(spec.origin).read_bytes())
     return h.hexdigest()[:24]
-
-
-def _atomic(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class Optimum:
@@ -134,7 +121,8 @@ class Optimum:
     def _store(self) -> None:
         arrays = {n: np.asarray(getattr(self, n)) for n in FIELDS} | {n: np.asarray(float(getattr(self, n)))
                                                                       for n in SCALARS}
-        _atomic(self.folder / "optimum.npz", lambda tmp: _savez(tmp, arrays))
+        with atomic_path(self.folder / "optimum.npz") as tmp:
+            _savez(tmp, arrays)
 
     def _store_corrections(self) -> None:
         import pandas as pd
@@ -142,7 +130,8 @@ class Optimum:
         if self.folder is None:
             return
         t = pd.DataFrame({"soc_final": list(self._at), "fuel_L": list(self._at.values())})
-        _atomic(self.folder / "corrections.parquet", lambda tmp: t.to_parquet(tmp, index=False))
+        with atomic_path(self.folder / "corrections.parquet") as tmp:
+            t.to_parquet(tmp, index=False)
 
     @property
     def cached(self) -> bool:
@@ -198,7 +187,7 @@ class Optimum:
                 "fuel_corrected_linear_L": linear, "gap_linear_pct": 100.0 * (linear - self.fuel_L) / self.fuel_L}, sig
 
 
-def _savez(tmp: str, arrays: dict) -> None:
+def _savez(tmp: Path, arrays: dict) -> None:
     with open(tmp, "wb") as fh:
         np.savez(fh, **arrays)
 

@@ -1,9 +1,10 @@
-"""Atomic text output: a temporary file beside the target, then a rename onto it."""
+"""Atomic output: a temporary file beside the target, then a rename onto it."""
 
 from __future__ import annotations
 
 import os
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -18,22 +19,31 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
-def write_text_atomic(target: Path, text: str) -> Path:
-    """Write ``text`` so that readers see either the old file or the whole new one, with the
-    permissions of any file the process creates (0666 less the umask, as the Parquet files
-    get; the temporary file's own are 0600)."""
+@contextmanager
+def atomic_path(target: Path):
+    """A temporary path beside ``target`` to write the whole file to; on a clean exit it gets
+    the permissions of any file the process creates (0666 less the umask, not mkstemp's 0600)
+    and is renamed onto ``target``, so readers see either the old file or the whole new one;
+    on an error it is removed."""
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}.", suffix=".tmp")
+    os.close(fd)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-            os.fchmod(f.fileno(), 0o666 & ~_UMASK)
+        yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return target
+
+
+def write_text_atomic(target: Path, text: str) -> Path:
+    """Write ``text`` atomically (``atomic_path``)."""
+    with atomic_path(target) as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+    return Path(target)
 
 
 def write_text_exclusive(target: Path, text: str) -> bool:

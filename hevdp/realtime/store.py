@@ -1,18 +1,17 @@
 """A trained strategy as a file: arrays in an ``.npz`` (read with ``allow_pickle=False``: data
 only, never code) and its metadata (grids, training cycles, options) as one JSON string in it,
-written atomically (a temporary file beside the target, then a rename onto it)."""
+written atomically (``hevdp.io.text.atomic_path``)."""
 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from ..io.text import atomic_path
 
 META = "__meta__"
 
@@ -20,16 +19,9 @@ META = "__meta__"
 def save_npz(path, arrays: dict, meta: dict, kind: str) -> Path:
     """Write ``arrays`` and ``meta`` (JSON-able; ``kind`` names the artefact) to ``path``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps({"kind": kind, **meta}, sort_keys=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **{k: np.asarray(v) for k, v in arrays.items()}, **{META: np.array(text)})
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **{k: np.asarray(v) for k, v in arrays.items()}, **{META: np.array(text)})
     return path
 
 
