@@ -122,10 +122,14 @@ class ModelFunctions:
     """Where a model's numba functions live: per template placeholder (``"__MODEL_COST__"``)
     the function's name in ``module`` (``("__MODEL_COST__", "soc_cost")``) or, for a function
     of another module, ``(placeholder, module, name)``. ``hevdp.dp.model.ModelSpec`` builds it
-    from the functions themselves."""
+    from the functions themselves. ``constants``: what the model is, as module constants of the
+    kernel (``MODEL_RESETS = True``); numba drops a branch on a constant before typing it, so
+    a kernel never compiles the stage functions its model cannot use."""
 
     module: str
     names: tuple[tuple[str, ...], ...]
+    constants: tuple[tuple[str, bool], ...] = ()   # (name, value): module constants of the kernel
+
 
     def imports(self) -> list[tuple[str, str, str]]:
         """(alias in the template, module, function name) per placeholder."""
@@ -214,7 +218,8 @@ def generate(template: str, model: ModelFunctions) -> str:
     src = (_TEMPLATE_DIR / f"{template}.py").read_text()
     if INCLUDE_ONESTATE in src:
         src = src.replace(INCLUDE_ONESTATE, (_TEMPLATE_DIR / "template_onestate.py").read_text())
-    imports = "\n".join(f"from {m} import {name} as {alias}" for alias, m, name in model.imports())
+    imports = "\n".join([f"from {m} import {name} as {alias}" for alias, m, name in model.imports()]
+                        + [f"{name} = {bool(value)!r}" for name, value in model.constants])
     src = src.replace(INCLUDE_IMPORTS, imports)
     if INCLUDE_COMMON in src:
         common = (Path(__file__).resolve().parent / "template_common.py").read_text()

@@ -253,8 +253,7 @@ def backward_pass(problem: LayeredProblem, grids: StageGrids, ready: tuple | Non
         return Jext, BL, BH, YL, YH, 0, bad, 0
     grid = grids.kernel_grid()
     # the branch and bound is part of _stage_yfix and _stage_yshared (the general kernel has none)
-    opts = (not problem.discrete, problem.uses_resets, m.y_next_independent_of_x, m.cost_independent_of_y,
-            problem.uses_lower_bound, affine_rows(S, U))
+    opts = (not problem.discrete, problem.uses_resets, problem.uses_lower_bound, affine_rows(S, U))
     store = (Jext, BL, BH)
     transitions, bounds, bad = backward_in_blocks(N, lambda lo, hi: k.backward(
         model, P, T, grid, _layers(problem), (YL, YH), store, BISECT_ITERS, JR, opts, lo, hi))

@@ -176,4 +176,7 @@ class ModelSpec:
                       ("__MODEL_URANGE__", self.control_range or every_control),
                       ("__MODEL_COST_LB__", self.cost_lower_bound or no_lower_bound)]
         module = _where(self.cost)[0]
-        return ModelFunctions(module, tuple((ph, *_where(fn)) for ph, fn in roles))
+        # what the layered kernel may run for this model (template_layered.backward)
+        constants = (("MODEL_RESETS", self.resets), ("MODEL_YFIX", self.y_next_independent_of_x),
+                     ("MODEL_YSHARED", self.cost_independent_of_y), ("MODEL_PRUNES", self.prunes)) if layered else ()
+        return ModelFunctions(module, tuple((ph, *_where(fn)) for ph, fn in roles), constants)

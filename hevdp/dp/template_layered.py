@@ -1241,24 +1241,25 @@ def backward(model, P, T, grid, layers, yrange, store, iters, JR, opts, k_lo, k_
     block by block so that an interrupt is seen between blocks). store = (Jext, BL, BH):
     Jext[k_hi], BL[k_hi], BH[k_hi] (the terminal ones for k_hi = N) are filled on entry;
     yrange = (YL, YH): YL/YH[k] admissible secondary range of stage k.
-    opts = (y_edges, resets, yfix, yshared, prune): y_edges: boundary lines in y (a continuous
-    y); resets: MODEL_CLASS marks reset transitions (``_reset_phase``, ``_stage_resets``); yfix: the model's next
-    y does not depend on x (``_stage_yfix``); yshared: nor does its stage cost depend on y
-    (``_stage_yshared``); prune: with yfix, MODEL_COST_LB bounds the stage cost: branch and
-    bound (probe, ``_block_flags``, the flagged blocks; with yshared the probe of
-    ``_stage_yshared``, then ``_stage_yshared_bb``). Returns (transitions evaluated, bounds
+    opts = (y_edges, resets, prune, line): y_edges: boundary lines in y (a continuous y);
+    resets: MODEL_CLASS marks reset transitions (``_reset_phase``, ``_stage_resets``); prune:
+    MODEL_COST_LB bounds the stage cost: branch and bound (probe, ``_block_flags``, the flagged
+    blocks; with MODEL_YSHARED the probe of ``_stage_yshared``, then ``_stage_yshared_bb``);
+    line: ``affine_rows``. The model's constants choose the stage: MODEL_YFIX, its next y does
+    not depend on x (``_stage_yfix``); MODEL_YSHARED, nor does its stage cost depend on y
+    (``_stage_yshared``); else ``_stage_general``. Returns (transitions evaluated, bounds
     evaluated, first empty stage or -1)."""
     S, U, V, W, nf = model
     G0, d, n = grid
     Y0, dy, ny = layers
     YL, YH = yrange
     Jext, BL, BH = store
-    y_edges, resets, yfix, yshared, prune, line = opts
+    y_edges, resets, prune, line = opts
     F = np.empty((nf, n))
     Jk = np.empty((ny, n))
     A = np.full(n, INF)
     JB = np.zeros(((n + BLOCK - 1) // BLOCK, V.shape[0], 2), dtype=np.int64)
-    Jv = np.empty((V.shape[0] if yshared else 0, ny, n))
+    Jv = np.empty((V.shape[0] if MODEL_YSHARED else 0, ny, n))
     nblk = (n + BLOCK - 1) // BLOCK
     FL = np.zeros((ny * nblk, V.shape[0], U.shape[0] // CB + 1, BLOCK // SUB), dtype=np.int8)
     nbt = ny if prune else 0
@@ -1273,19 +1274,22 @@ def backward(model, P, T, grid, layers, yrange, store, iters, JR, opts, k_lo, k_
         stage = (g0k, d, n, JR[k, 0], JR[k, 1])
         nxt = (Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1], YL[k + 1], YH[k + 1])
         _features_grid(g0k, d, n, nf, P, T, F)
-        if resets:
+        # MODEL_*: constants of the generated module (what the model is, ModelSpec.functions):
+        # numba drops the branches the model cannot take before typing, so their parallel
+        # stage functions are not compiled (a cold compile of the unused ones took minutes)
+        if MODEL_RESETS and resets:
             total += _reset_phase(k, model, P, T, F, stage, layers, nxt, A, JB)
             total += _stage_resets(k, model, P, T, F, stage, layers, nxt, Jk, A, JB)
-        elif yshared and yfix:
+        elif MODEL_YSHARED and MODEL_YFIX:
             total += _stage_yshared(k, model, P, T, F, stage, layers, nxt, Jk, Jv, PROBE if prune else 1)
-            if prune:
+            if MODEL_PRUNES and prune:
                 _block_table(k, model, P, T, F, stage, layers, nxt, BTI, BTR, BTF)
                 tr, nb = _stage_yshared_bb(k, model, P, T, F, stage, layers, nxt, Jk, Jv, BT, line)
                 total += tr
                 bounds += nb
-        elif yfix:
+        elif MODEL_YFIX:
             total += _stage_yfix(k, model, P, T, F, stage, layers, nxt, Jk, PROBE if prune else 1, FL, False)
-            if prune:
+            if MODEL_PRUNES and prune:
                 _block_table(k, model, P, T, F, stage, layers, nxt, BTI, BTR, BTF)
                 bounds += _block_flags(k, model, P, T, F, stage, layers, nxt, Jk, FL, BT, line)
                 total += _stage_yfix(k, model, P, T, F, stage, layers, nxt, Jk, 1, FL, True)
