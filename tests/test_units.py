@@ -50,8 +50,8 @@ def test_every_column_of_every_study_has_a_unit(bs60, tmp_path):
     missing = {}
     for name in SCENARIOS:
         out = tmp_path / name
-        res = hevdp.run(hevdp.load_scenario(name, {"cycle.name": str(bs60), **COARSE, **EXTRA.get(name, {})}), out,
-                        jobs=1)
+        res = hevdp.run(hevdp.load_scenario(name, {"cycle.name": str(bs60), **COARSE, **EXTRA.get(name, {}),
+                                                   "output.plots": False}), out, jobs=1)
         for table, df in {"summary": res.summary, **res.tables}.items():
             file = out / f"{table}.parquet"
             meta = read_metadata(file)["units"]
