@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import warnings
 from dataclasses import replace
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -154,6 +155,33 @@ def test_single_layer_equals_one_state_engine(bus, braunschweig):
     two = layered.solve(build_startstop_problem(bus, demand, U, 0.0, 0.85, 0.85, 2e-5, 1.0, sur,
                                                engine_final_off=False), grids)
     assert two.cost == pytest.approx(one.cost, rel=1e-9)
+
+
+def _compiled_stage_kernels(problem) -> set[str]:
+    """The stage kernels of the problem's layered kernel module that numba's disk cache holds
+    (a compiled function has an index file; numba's cache internals, as ``codegen.in_numba_cache``)."""
+    k = core.kernels(problem)
+    names = {"_reset_phase", "_stage_resets", "_stage_yshared", "_stage_yshared_bb", "_stage_yfix",
+             "_block_table", "_block_flags", "_stage_general"}
+    return {n for n in names if Path(getattr(k, n)._cache._cache_file._index_path).is_file()}
+
+
+def test_a_layered_kernel_compiles_only_the_stage_kernels_of_its_model(bus, braunschweig):
+    """A model's layered kernel module compiles the stage kernels its model can run and no
+    others (the model's constants in the generated module): the thermal model with a constant
+    resistance (shared cost, branch and bound) no reset kernels, no yfix kernels, no general
+    kernel; the start/stop model (resets) no branch and bound, no yfix or shared-cost kernels
+    (its general kernel stays: ``resets=False`` runs it)."""
+    demand = slice_demand(braunschweig[1], 0, 300)
+    grids = StageGrids.full(0.0, 1.0, 0.005, 300)
+    thermal = _thermal(bus, demand, 1e9, 0.0)
+    layered.solve(thermal, grids)
+    assert _compiled_stage_kernels(thermal) == {"_stage_yshared", "_stage_yshared_bb", "_block_table"}
+    U = control_grid(-120.0, 480.0, 4.0)
+    ss = build_startstop_problem(bus, slice_demand(braunschweig[1], 0, 200), U, 0.0, 0.85, 0.85, 2e-5, 1.0,
+                                 4.0 * bus.battery.ocv_max_V, engine_final_off=False)
+    layered.solve(ss, StageGrids.full(0.0, 1.0, 0.005, 200))
+    assert _compiled_stage_kernels(ss) == {"_reset_phase", "_stage_resets", "_stage_general"}
 
 
 # --------------------------------------------------------------------- start/stop (6.6)

@@ -130,7 +130,6 @@ class ModelFunctions:
     names: tuple[tuple[str, ...], ...]
     constants: tuple[tuple[str, bool], ...] = ()   # (name, value): module constants of the kernel
 
-
     def imports(self) -> list[tuple[str, str, str]]:
         """(alias in the template, module, function name) per placeholder."""
         out = []
