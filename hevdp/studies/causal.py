@@ -33,10 +33,10 @@ from ..config.schema import Scenario
 from ..errors import ConfigError, InfeasibleError
 from ..plots import causal as cplots
 from ..runner.cases import Case, NAN_MEANS_UNDEFINED
-from ..runner.sweep import run_sweep, trajectory_paths
+from ..runner.sweep import run_sweep
 from ..vehicles import architecture_of, case_cycle, case_setup
 from ..vehicles.case import resolve_cycles
-from .tail import finish
+from .tail import finish, finished_traces
 
 SUMMARY_COLUMNS = ["architecture", "cycle", "strategy", "fuel_L", "fuel_corrected_L", "gap_to_optimum_pct",
                    "soc_final", "n_engine_starts", "runtime_s", "real_time_factor"]
@@ -247,25 +247,12 @@ def run_causal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: 
 
     def plots() -> None:
         labels = [r["strategy"] + _sweep_label(r) for _, r in summary.iterrows()]
-        cplots.causal_figures(summary.assign(label=labels), _traces(cases, summary, out), out / "plots")
+        cplots.causal_figures(summary.assign(label=labels), finished_traces(cases, summary, out), out / "plots")
 
     progress("done", 1.0)
     arch = sc.vehicle.architecture   # in output.tables_dir beside the other buses' tables
     return finish(ls, out, cases, summary, failures, files=files, plots=plots,
                   shared_tables={"causal.md": "causal.md" if arch == "series" else f"causal_{arch}.md"})
-
-
-def _traces(cases: list[Case], summary: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
-    """The finished cases' trajectories, keyed by cycle (and the sweep's other assignments)."""
-    traces = {}
-    done = set(summary["case_id"])
-    for case, path in zip(cases, trajectory_paths(out, cases).values()):
-        if case.case_id not in done or not path.exists():
-            continue
-        traj = pd.read_parquet(path)
-        other = ", ".join(f"{k}={v}" for k, v in case.assignments.items() if k != "cycle.name")
-        traces[str(traj["cycle"].iloc[0]) + (f" ({other})" if other else "")] = traj
-    return traces
 
 
 def _frame(df: pd.DataFrame) -> pd.DataFrame:

@@ -30,10 +30,10 @@ from ..config.schema import Scenario
 from ..cycles import find_cycle
 from ..errors import ConfigError, CycleError, InfeasibleError
 from ..runner.cases import Case, NAN_MEANS_UNDEFINED
-from ..runner.sweep import run_sweep, trajectory_paths
+from ..runner.sweep import run_sweep
 from ..vehicles import architecture_of, case_cycle, case_setup
 from ..vehicles.case import resolve_cycles
-from .tail import cell, finish
+from .tail import cell, finish, finished_traces
 
 SUMMARY_COLUMNS = ["architecture", "cycle", "strategy", "horizon_s", "forecast", "fuel_L", "fuel_corrected_L",
                    "gap_to_optimum_pct", "soc_final", "training_s", "policy_bytes", "step_time_mean_s",
@@ -331,20 +331,10 @@ def run_realtime(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs
 
     def plots() -> None:
         from ..plots import realtime as rplots
-        rplots.realtime_figures(summary, _traces(cases, summary, out), _policy_maps(summary, out), out / "plots")
+        rplots.realtime_figures(summary, finished_traces(cases, summary, out), _policy_maps(summary, out), out / "plots")
 
     progress("done", 1.0)
     return finish(ls, out, cases, summary, failures, files=files, plots=plots)
-
-
-def _traces(cases: list[Case], summary: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
-    done = set(summary["case_id"]) if "case_id" in summary else set()
-    traces = {}
-    for case, path in zip(cases, trajectory_paths(out, cases).values()):
-        if case.case_id in done and path.exists():
-            traj = pd.read_parquet(path)
-            traces[str(traj["cycle"].iloc[0])] = traj
-    return traces
 
 
 def _policy_maps(summary: pd.DataFrame, out: Path, n_speeds: int = 3) -> dict[tuple[str, str], dict]:

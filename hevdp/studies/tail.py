@@ -13,7 +13,7 @@ import pandas as pd
 
 from ..config.loader import LoadedScenario
 from ..io.text import write_text_atomic
-from ..runner.sweep import failures_error
+from ..runner.sweep import failures_error, trajectory_paths
 
 
 def finish(ls: LoadedScenario, out: Path, cases: list, summary: pd.DataFrame, failures: list,
@@ -39,6 +39,20 @@ def finish(ls: LoadedScenario, out: Path, cases: list, summary: pd.DataFrame, fa
     if failures:
         raise failures_error(failures, len(cases))
     return summary
+
+
+def finished_traces(cases: list, summary: pd.DataFrame, out: Path) -> dict[str, pd.DataFrame]:
+    """The finished cases' trajectories (``cases/``), keyed by cycle and the sweep's other
+    assignments (``braunschweig (objective.beta=1)``; the cycle alone when only it is swept)."""
+    done = set(summary["case_id"]) if "case_id" in summary else set()
+    traces = {}
+    for case, path in zip(cases, trajectory_paths(out, cases).values()):
+        if case.case_id not in done or not path.exists():
+            continue
+        traj = pd.read_parquet(path)
+        other = ", ".join(f"{k}={v}" for k, v in case.assignments.items() if k != "cycle.name")
+        traces[str(traj["cycle"].iloc[0]) + (f" ({other})" if other else "")] = traj
+    return traces
 
 
 def share_tables(tables: Path, dest: Path, names: dict[str, str] | None = None) -> list[Path]:
