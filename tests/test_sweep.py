@@ -84,3 +84,34 @@ def test_sweep_runs_in_parallel_resumes_and_isolates_failures(sweep_scenario, tm
     before = [c.fingerprint for c in expand(ls)]
     cyc.write_text(cyc.read_text().replace("0.0000\n", "0.0001\n", 1))
     assert [c.fingerprint for c in expand(ls)] != before
+
+
+def test_the_pool_runs_the_longest_cases_first_and_each_kernel_early():
+    from hevdp.runner.sweep import CaseOrder, _units, cycle_stages, ordered
+    from hevdp.studies.start_stop import startstop_work
+    from hevdp.studies.thermal import activation_energy
+
+    # thermal: the cycles outermost in the scenario (Braunschweig's four cases first), the two
+    # resistance models two kernel modules: the first two tasks run one of each, the longest
+    # cycle (Orange County, 1 909 s) first, every case once
+    cases = expand(load_scenario(ROOT / "configs" / "thermal.yaml"))
+    units = ordered(_units(None, cases), CaseOrder(kernel=activation_energy))
+    first = [u[0] for u in units]
+    assert sorted(c.case_id for c in first) == sorted(c.case_id for c in cases)
+    assert [c.scenario.cycle.name for c in cases[:4]] == ["braunschweig"] * 4
+    assert {activation_energy(c) for c in first[:2]} == {0.0, 34700.0}
+    assert all(c.scenario.cycle.name == "orange_county" for c in first[:4])
+    stages = [cycle_stages(c) for c in first[2:]]
+    assert stages == sorted(stages, reverse=True) and stages[0] > stages[-1] > 0
+    # without a kernel key, longest first; ties keep the scenario's order
+    plain = [u[0] for u in ordered(_units(None, cases), None)]
+    assert [activation_energy(c) for c in plain[:2]] == [0.0, 0.0]
+    assert [c.case_id for c in plain if c.scenario.cycle.name == "manhattan"] == \
+        [c.case_id for c in cases if c.scenario.cycle.name == "manhattan"]
+    # start/stop: more engine layers and longer cycles first
+    ss = expand(load_scenario(ROOT / "configs" / "start_stop.yaml"))
+    order = [u[0] for u in ordered(_units(None, ss), CaseOrder(work=startstop_work))]
+    assert (order[0].scenario.cycle.name, order[0].scenario.study.start_stop.t_idle_min_s) == ("orange_county", 60)
+    assert order[-1].scenario.study.start_stop.t_idle_min_s == 0
+    work = [startstop_work(c) for c in order]
+    assert work == sorted(work, reverse=True)

@@ -120,6 +120,51 @@ def _units(fn, todo: list[Case]) -> list[list[Case]]:
     return list(groups.values())
 
 
+@dataclass(frozen=True)
+class CaseOrder:
+    """The order in which the pool hands out a study's tasks (results do not depend on it).
+
+    ``kernel(case)``: a key of the compiled kernels the case runs (cases of one key share
+    them; None: all one key). The first task of each key goes out first, so that with an empty
+    kernel cache the workers compile different kernels at the same time instead of one
+    waiting at the lock of the kernel the other compiles (the thermal study's two resistance
+    models are two kernel modules). ``work(case)``: its expected work, in any unit the study
+    compares its cases by; the tasks go out longest first (so no long case starts last and
+    runs alone while the other workers idle). Default: the stages of the case's cycle."""
+
+    kernel: Callable[[Case], Any] | None = None
+    work: Callable[[Case], float] | None = None
+
+
+def cycle_stages(case: Case) -> float:
+    """The stages of the case's cycle (the default expected work of ``CaseOrder``); 0 for a
+    cycle that cannot be found (the case itself then reports it)."""
+    from ..cycles import check_cycle_size
+    cyc = case.scenario.cycle
+    try:
+        return float(check_cycle_size(str(cyc.name), cyc.dt_s, cyc.repetitions))
+    except (InputError, OSError, ValueError):
+        return 0.0
+
+
+def ordered(units: list[list[Case]], order: CaseOrder | None) -> list[list[Case]]:
+    """The pool's tasks in the order it runs them (``CaseOrder``): the first task of each
+    kernel key, then the rest; each part longest first (a task's work: its cases' sum), ties in
+    the scenario's order."""
+    order = order or CaseOrder()
+    work = order.work or cycle_stages
+    weight = [sum(work(c) for c in u) for u in units]
+    idx = sorted(range(len(units)), key=lambda i: -weight[i])   # stable: ties keep their order
+    if order.kernel is None:
+        return [units[i] for i in idx]
+    seen, lead, rest = set(), [], []
+    for i in idx:
+        key = order.kernel(units[i][0])
+        (rest if key in seen else lead).append(i)
+        seen.add(key)
+    return [units[i] for i in lead + rest]
+
+
 def _run_unit(fn, unit: list[Case], base_dir: str, out: str, threads: int) -> list[tuple]:
     """Worker: run a task's cases (``_units``) and write each one's files; per case (case_id,
     row or None, error text)."""
@@ -208,9 +253,10 @@ def collect(out: Path, cases: list[Case], ls: LoadedScenario) -> pd.DataFrame:
 
 
 def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs: int | None,
-              progress, warn) -> tuple[pd.DataFrame, list[tuple[Case, str]]]:
-    """Run the cases not yet done; returns (summary, failures). A Ctrl-C stops the workers at
-    once and raises ``Interrupted`` (summary.parquet then holds exactly the finished cases)."""
+              progress, warn, order: CaseOrder | None = None) -> tuple[pd.DataFrame, list[tuple[Case, str]]]:
+    """Run the cases not yet done, in the order ``ordered`` gives; returns (summary, failures).
+    A Ctrl-C stops the workers at once and raises ``Interrupted`` (summary.parquet then holds
+    exactly the finished cases)."""
     from ..dp.codegen import checked_cache_dir
     checked_cache_dir()  # an untrusted kernel cache is refused before any work (workers check again)
     out = Path(out)
@@ -222,7 +268,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     guard = FolderGuard(out)   # a folder removed during the run is an error, not a short summary
     from ..limits import available_cores
     cores = available_cores()
-    units = _units(fn, todo)   # the pool's tasks: a case each, or a study's groups
+    units = ordered(_units(fn, todo), order)   # the pool's tasks: a case each, or a study's groups
     jobs = max(1, min(jobs or cores, len(units) or 1))
     threads = max(1, cores // jobs)
     failures: list[tuple[Case, str]] = []
@@ -254,7 +300,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     args = (str(ls.base_dir), str(out), threads)
     try:
         if executor is not None and todo:
-            executor.run(fn, todo, ls.base_dir, out, finished)
+            executor.run(fn, [c for u in units for c in u], ls.base_dir, out, finished)
         elif jobs == 1:
             for unit in units:
                 # a single case runs in this process: report its DP passes
@@ -327,12 +373,13 @@ def count_cases(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_
     return check_case_count(axes, str(ls.path))
 
 
-def run_sweep(ls: LoadedScenario, fn: CaseFn, out: Path, only, jobs: int | None, progress, warn):
+def run_sweep(ls: LoadedScenario, fn: CaseFn, out: Path, only, jobs: int | None, progress, warn,
+              order: CaseOrder | None = None):
     """The cases of a study's scenario (its cycles found, x its sweep block), run with
-    ``run_cases``: returns (cases, summary, failures)."""
+    ``run_cases`` (in ``order``): returns (cases, summary, failures)."""
     names = resolve_cycles(ls.scenario, only, warn)
     n = count_cases(ls, only, names)  # before any case is built: an absurd sweep is refused at once
     progress(f"{n} cases", 0.0)
     cases = expand(ls, only, names)
-    summary, failures = run_cases(ls, cases, fn, out, jobs, progress, warn)
+    summary, failures = run_cases(ls, cases, fn, out, jobs, progress, warn, order)
     return cases, summary, failures

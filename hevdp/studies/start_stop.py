@@ -15,7 +15,7 @@ from ..config.schema import Scenario
 from ..io.parquet import write_parquet
 from ..plots import start_stop as splots
 from ..runner.cases import Case
-from ..runner.sweep import run_sweep
+from ..runner.sweep import CaseOrder, cycle_stages, run_sweep
 from ..vehicles import case_setup
 from ..vehicles.series.multistate import build_startstop_problem, solve_two_state
 from ..vehicles.series.powertrain import balance_residual, evaluate
@@ -111,8 +111,16 @@ def start_stop_table(summary: pd.DataFrame, limits: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def startstop_work(case: Case) -> float:
+    """Expected work of a case (``CaseOrder``): its stages x its engine layers (off, on, idling
+    for 1..t_idle,min steps)."""
+    cyc = case.scenario.cycle
+    return cycle_stages(case) * (case.scenario.study.start_stop.t_idle_min_s / cyc.dt_s + 2)
+
+
 def run_start_stop(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: int | None = None) -> pd.DataFrame:
-    cases, summary, failures = run_sweep(ls, startstop_case, out, only, jobs, progress, warn)
+    cases, summary, failures = run_sweep(ls, startstop_case, out, only, jobs, progress, warn,
+                                         CaseOrder(work=startstop_work))
     limits = None
 
     def files() -> dict[str, str]:   # with the one-state limits (always idling, never idling)

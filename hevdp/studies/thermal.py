@@ -14,7 +14,7 @@ from ..errors import ConfigError
 from ..models import battery_thermal as bt
 from ..plots import thermal as tplots
 from ..runner.cases import Case
-from ..runner.sweep import run_sweep, trajectory_paths
+from ..runner.sweep import CaseOrder, run_sweep, trajectory_paths
 from ..vehicles import case_setup
 from ..vehicles.series.multistate import build_thermal_problem, solve_two_state
 from ..vehicles.series.powertrain import balance_residual, evaluate
@@ -26,6 +26,14 @@ from .tail import finish
 THESIS_TABLE_6_15 = {(r["cycle"], r["resistance_model"], r["cop"]): r["fuel_L"] for r in thesis.rows("6.15")}
 
 
+def activation_energy(case: Case) -> float:
+    """E_a of the case's resistance model (J/mol; 0 for a constant resistance). The kernels of
+    a thermal case depend on it (E_a = 0: the cost shared by every temperature layer), so it is
+    also the key of the sweep's order (``CaseOrder``)."""
+    th = case.scenario.study.thermal
+    return th.activation_energy_J_per_mol if th.resistance_model == "temperature" else 0.0
+
+
 def thermal_case(case: Case, base_dir: Path):
     """One (cycle, resistance model, COP) run (in a worker)."""
     sc = case.scenario
@@ -33,7 +41,7 @@ def thermal_case(case: Case, base_dir: Path):
     _battery_only(sc.vehicle.storage, "")
     bus, cc = case_setup(sc, base_dir)
     b = bus.battery
-    ea = th.activation_energy_J_per_mol if th.resistance_model == "temperature" else 0.0
+    ea = activation_energy(case)
     tf = th.temperature_final_C
     prob = build_thermal_problem(
         bus, cc.demand, controls_for(sc, bus), np.asarray(th.cooling_powers_kW) * 1e3, th.cop, ea,
@@ -96,7 +104,9 @@ def _battery_only(storage: str, where: str) -> None:
 def run_thermal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: int | None = None) -> pd.DataFrame:
     sc = ls.scenario
     _battery_only(sc.vehicle.storage, f"{ls.path}: ")
-    cases, summary, failures = run_sweep(ls, thermal_case, out, only, jobs, progress, warn)
+    # the two resistance models' kernels compile side by side on a cold kernel cache
+    cases, summary, failures = run_sweep(ls, thermal_case, out, only, jobs, progress, warn,
+                                         CaseOrder(kernel=activation_energy))
 
     def files() -> dict[str, str]:
         text = table_6_15(summary)
