@@ -97,6 +97,15 @@ def run_studies(root: Path, quick: bool, only: list[str] | None = None, jobs: in
     if unknown:
         raise InputError(f"--only {', '.join(unknown)}: not a study of the report ({', '.join(ids)})")
     runs: dict[str, StudyRun] = {}
+    from .warm import WarmUp
+    todo = [i for i in ids if not only or i in only]
+    # full mode: a background process fills the kernel cache for the later studies (warm.py)
+    with WarmUp(todo if not quick else []):
+        _run_each(spec, runs, root, quick, only, jobs, progress, log)
+    return runs
+
+
+def _run_each(spec: dict, runs: dict[str, StudyRun], root: Path, quick: bool, only, jobs, progress, log) -> None:
     for e in spec["studies"]:
         if only and e["id"] not in only:
             continue
@@ -123,7 +132,6 @@ def run_studies(root: Path, quick: bool, only: list[str] | None = None, jobs: in
                               f"in study {e['id']}; studies done and kept: {', '.join(done) or 'none'}; no report "
                               f"written (hevdp reproduce again resumes)") from None
         log(f"{e['id']}: {run.status} in {run.seconds:.0f} s{(': ' + run.reason) if run.reason else ''}")
-    return runs
 
 
 # ---- rendering -----------------------------------------------------------------------------

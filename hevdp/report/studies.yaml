@@ -6,6 +6,8 @@
 # `runner`: `run` (default, `hevdp run CONFIG --out`), `table62` (`hevdp table 6.2`) or `models`
 # (`hevdp plot models`: the component figures of the config's vehicle);
 # `include`: Markdown tables of the study shown as they are (no thesis values to compare).
+# `warm`: the `--set` overrides of the background run that compiles the study's kernels while
+# the studies before it run (`hevdp/report/warm.py`; default: the quick ones).
 quick_cycles: [braunschweig]   # quick mode: the cycle with the thesis's printed values
 studies:
   - id: models
@@ -47,6 +49,7 @@ studies:
       - {file: plots/periodic_orange_county.png, figure: "6.2 (c)", caption: "Periodic continuation, Orange County"}
     quick:
       skip: "15 repetitions of each cycle from three SOC_0 (even 3 repetitions on a coarse grid take minutes on 2 shared cores)"
+    warm: [solver.soc_step=0.005, solver.current_step_A=4, solver.iterations=2, study.repetitions=1]
   - id: sizing_sources
     config: configs/sizing_sources.yaml
     make: make sizing
@@ -76,6 +79,7 @@ studies:
       - {file: plots/fig_6_15.png, figure: "6.15", caption: "Fuel over the second gear ratio"}
     quick:
       skip: "every bisection step solves the two-state DP with the gear as second control (5.4 min for two factors on two cycles on coarse grids, 2 shared cores)"
+    warm: [solver.soc_step=0.005, solver.current_step_A=4, solver.iterations=1, study.motors.tolerance_Nm=100, "sweep.study.motors.gear2_factor=[1.4]"]
   - id: sizing_motors_supercap
     config: configs/sizing_motors_supercap.yaml
     make: make sizing-supercap
