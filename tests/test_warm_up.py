@@ -52,9 +52,9 @@ def test_the_warm_up_runs_at_the_lowest_priority_and_leaves_nothing(monkeypatch,
             time.sleep(0.05)
         assert os.getpriority(os.PRIO_PROCESS, pid) == 19
         assert oct(scratch.stat().st_mode & 0o777) == "0o700"
-    t = time.monotonic()
+        t = time.monotonic()
+    assert time.monotonic() - t < 10   # stopped at once (SIGTERM), not after its plan
     assert not _alive(pid) and not scratch.exists()
-    assert time.monotonic() - t < 1
     # switched off, or nothing to warm: no process
     monkeypatch.setenv("HEVDP_WARM_UP", "0")
     with WarmUp(["reference", "thermal"]) as w:

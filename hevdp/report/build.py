@@ -47,7 +47,9 @@ class StudyRun:
         return ([f"{self.status}: {self.reason}"] if self.reason else []) + self.warnings
 
 
-def _run_entry(run: StudyRun, quick_cycles: list[str] | None, progress, jobs: int | None) -> None:
+def run_entry(run: StudyRun, quick_cycles: list[str] | None, progress, jobs: int | None) -> None:
+    """Run one study of the report into ``run.out`` (only ``quick_cycles``, when given), its
+    status, reason and wall time into ``run``; an interrupt stops it and propagates."""
     from ..config.loader import load_scenario
     from ..studies import table62
     e = run.entry
@@ -109,7 +111,7 @@ def _run_each(spec: dict, runs: dict[str, StudyRun], root: Path, quick: bool, on
     for e in spec["studies"]:
         if only and e["id"] not in only:
             continue
-        cfg = _config_path(e)   # relative to the working directory, else to the checkout
+        cfg = config_path(e)   # relative to the working directory, else to the checkout
         sets = list((e.get("quick") or {}).get("set", [])) if quick else []
         run = StudyRun(e["id"], cfg, Path(root) / e["id"], sets, entry=e)
         runs[e["id"]] = run
@@ -124,7 +126,7 @@ def _run_each(spec: dict, runs: dict[str, StudyRun], root: Path, quick: bool, on
             continue
         log(f"{e['id']}: {cfg}{' (quick)' if quick else ''} -> {run.out}")
         try:
-            _run_entry(run, spec.get("quick_cycles") if quick else None, progress, jobs)
+            run_entry(run, spec.get("quick_cycles") if quick else None, progress, jobs)
         except (Interrupted, KeyboardInterrupt) as exc:
             done = [i for i, r in runs.items() if r.status == "ok"]
             kept, total = (exc.kept, exc.total) if isinstance(exc, Interrupted) else (0, None)
@@ -189,13 +191,13 @@ def collect_figures(runs: dict[str, StudyRun]) -> list[Figure]:
     return figs
 
 
-def _config_path(entry: dict) -> Path:
+def config_path(entry: dict) -> Path:
     cfg = Path(entry["config"])
     return _PROJECT / cfg if not cfg.is_file() and (_PROJECT / cfg).is_file() else cfg
 
 
 def _table_reports(runs: dict[str, StudyRun]) -> list[rt.TableReport]:
-    configs = {e["id"]: _config_path(e) for e in study_entries()["studies"] if _config_path(e).is_file()}
+    configs = {e["id"]: config_path(e) for e in study_entries()["studies"] if config_path(e).is_file()}
     out = rt.Outputs(runs, configs)
     reps = []
     for n in tv.table_numbers():

@@ -58,12 +58,15 @@ class WarmUp:
                              f"background) or 0")
         if mode == "0" or not plan(study_entries(), self.ids):
             return self
-        self.scratch = Path(tempfile.mkdtemp(prefix="hevdp-warm-up-"))   # private (0700)
-        with open(self.scratch / "log.txt", "wb") as log:
-            # a process group of its own: ``stop`` ends it with its compile children
-            self.proc = subprocess.Popen([sys.executable, "-m", "hevdp.report.warm", str(self.scratch), *self.ids],
-                                         stdin=subprocess.DEVNULL, stdout=log, stderr=log, cwd=os.getcwd(),
-                                         start_new_session=True)
+        try:
+            self.scratch = Path(tempfile.mkdtemp(prefix="hevdp-warm-up-"))   # private (0700)
+            with open(self.scratch / "log.txt", "wb") as log:
+                # a process group of its own: ``stop`` ends it with its compile children
+                self.proc = subprocess.Popen([sys.executable, "-m", "hevdp.report.warm", str(self.scratch), *self.ids],
+                                             stdin=subprocess.DEVNULL, stdout=log, stderr=log, cwd=os.getcwd(),
+                                             start_new_session=True)
+        except OSError:   # no scratch folder or no process: the report runs without (only slower)
+            self.stop()
         return self
 
     def __exit__(self, *exc) -> None:
@@ -94,7 +97,7 @@ def main(argv: list[str]) -> int:
     """``python -m hevdp.report.warm SCRATCH ID ...`` (at the lowest CPU priority): run the plan
     of these studies into SCRATCH; a study that fails is skipped (the report runs it itself and
     says why)."""
-    from .build import StudyRun, _config_path, _run_entry, study_entries
+    from .build import StudyRun, config_path, run_entry, study_entries
     spec = study_entries()
     entries = {e["id"]: e for e in spec["studies"]}
     scratch = Path(argv[0])
@@ -103,11 +106,11 @@ def main(argv: list[str]) -> int:
         if os.getppid() != parent:   # the report ended without stopping this process (SIGKILL)
             shutil.rmtree(scratch, ignore_errors=True)
             return 0
-        cfg = _config_path(entries[sid])
+        cfg = config_path(entries[sid])
         if not cfg.is_file():
             continue
         run = StudyRun(sid, cfg, scratch / sid, sets, entry=entries[sid])
-        _run_entry(run, spec.get("quick_cycles"), lambda m, f: None, 1)
+        run_entry(run, spec.get("quick_cycles"), lambda m, f: None, 1)
         print(f"{sid}: {run.status} in {run.seconds:.0f} s {run.reason}", flush=True)
     return 0
 
