@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from hevdp.errors import InputError
-from hevdp.report.build import study_entries
+from hevdp.config.loader import load_scenario
+from hevdp.report.build import config_path, study_entries
 from hevdp.report.warm import WarmUp, main, plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,6 +33,14 @@ def test_the_warm_up_runs_the_later_studies_on_coarse_grids():
     # a report of one study, or of the first one alone, has nothing to warm
     assert plan(spec, ["thermal"]) == [] and plan(spec, ["models", "reference"]) == []
     assert [i for i, _ in plan(spec, ["models", "thermal", "start_stop"])] == ["start_stop"]
+
+
+def test_every_warm_up_setting_is_a_valid_scenario():
+    """A warm set the schema refuses would compile nothing (the warm-up skips a failing study)."""
+    spec = study_entries()
+    by_id = {e["id"]: e for e in spec["studies"]}
+    for sid, sets in plan(spec, [e["id"] for e in spec["studies"]]):
+        load_scenario(config_path(by_id[sid]), sets)   # raises on a refused setting
 
 
 def _alive(pid: int) -> bool:

@@ -79,7 +79,7 @@ studies:
       - {file: plots/fig_6_15.png, figure: "6.15", caption: "Fuel over the second gear ratio"}
     quick:
       skip: "every bisection step solves the two-state DP with the gear as second control (5.4 min for two factors on two cycles on coarse grids, 2 shared cores)"
-    warm: [solver.soc_step=0.005, solver.current_step_A=4, solver.iterations=1, study.motors.tolerance_Nm=100, "sweep.study.motors.gear2_factor=[1.4]"]
+    warm: [solver.soc_step=0.005, solver.current_step_A=4, solver.iterations=1, study.motors.tolerance_Nm=50, "sweep.study.motors.gear2_factor=[1.4]"]
   - id: sizing_motors_supercap
     config: configs/sizing_motors_supercap.yaml
     make: make sizing-supercap
