@@ -57,7 +57,8 @@ def _png_ok(p: Path) -> bool:
 
 def test_report_says_why_a_table_is_missing(tmp_path):
     """A failed or absent study: its tables and figures are listed as not made, with the reason."""
-    from hevdp.report.build import StudyRun, study_entries, write_report
+    from hevdp.report.build import write_report
+    from hevdp.report.entries import StudyRun, study_entries
     entries = {e["id"]: e for e in study_entries()["studies"]}
     runs = {"cost_optimal": StudyRun("cost_optimal", ROOT / "configs/cost_optimal.yaml", tmp_path / "cost_optimal", [],
                                      status="failed", reason="3 of 48 cases failed: infeasible", entry=entries["cost_optimal"]),
@@ -101,7 +102,8 @@ def test_deviation_above_two_percent_quotes_the_documented_reason(tmp_path):
     import pandas as pd
 
     from hevdp.report import tables as rt
-    from hevdp.report.build import StudyRun, _reason
+    from hevdp.report.build import _reason
+    from hevdp.report.entries import StudyRun
     out = tmp_path / "cost_optimal"
     out.mkdir()
     pd.DataFrame([{"cycle": "braunschweig", "capacity_Ah": 40.0, "beta": 0.0, "feasible": True, "fuel_L": 6.40,
@@ -127,7 +129,8 @@ def test_unknown_study_is_a_clear_error(tmp_path):
 def test_report_names_the_machine_and_each_studys_time(tmp_path):
     """The report's head names the CPU (its model from cpuinfo) and the wall time; the studies'
     table gives each study's own time."""
-    from hevdp.report.build import StudyRun, machine, study_entries, write_report
+    from hevdp.report.build import machine, write_report
+    from hevdp.report.entries import StudyRun, study_entries
     info = tmp_path / "cpuinfo"
     info.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\nmodel name\t: AMD EPYC  7B13 64-Core Processor\n")
     assert machine(info).startswith(f"{os.cpu_count()} cores (AMD EPYC 7B13 64-Core Processor")

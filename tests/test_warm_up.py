@@ -10,7 +10,7 @@ import pytest
 
 from hevdp.errors import InputError
 from hevdp.config.loader import load_scenario
-from hevdp.report.build import config_path, study_entries
+from hevdp.report.entries import config_path, study_entries
 from hevdp.report.warm import WarmUp, main, plan
 
 ROOT = Path(__file__).resolve().parents[1]

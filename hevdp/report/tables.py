@@ -56,7 +56,7 @@ class Outputs:
     """The studies' outputs under the results root, with the state of each study run."""
 
     def __init__(self, runs: dict, configs: dict | None = None):
-        self.runs = runs    # study id -> build.StudyRun
+        self.runs = runs    # study id -> entries.StudyRun
         self.configs = configs or {}   # study id -> scenario file, for studies not run
 
     def _run(self, study: str):

@@ -51,7 +51,7 @@ class WarmUp:
 
     def __enter__(self) -> "WarmUp":
         from ..errors import InputError
-        from .build import study_entries
+        from .entries import study_entries
         mode = os.environ.get(ENV_SWITCH, "1")
         if mode not in ("0", "1"):
             raise InputError(f"{ENV_SWITCH}={mode[:40]!r}: use 1 (the default: warm the kernel cache in the "
@@ -97,7 +97,7 @@ def main(argv: list[str]) -> int:
     """``python -m hevdp.report.warm SCRATCH ID ...`` (at the lowest CPU priority): run the plan
     of these studies into SCRATCH; a study that fails is skipped (the report runs it itself and
     says why)."""
-    from .build import StudyRun, config_path, run_entry, study_entries
+    from .entries import StudyRun, config_path, run_entry, study_entries
     spec = study_entries()
     entries = {e["id"]: e for e in spec["studies"]}
     scratch = Path(argv[0])
