@@ -60,6 +60,9 @@ def test_the_warm_up_runs_at_the_lowest_priority_and_leaves_nothing(monkeypatch,
         while os.getpriority(os.PRIO_PROCESS, pid) != 19 and time.monotonic() < deadline:
             time.sleep(0.05)
         assert os.getpriority(os.PRIO_PROCESS, pid) == 19
+        # its own process group (stopped with its children) in the report's session (so that
+        # nice orders it below the report's workers under the scheduler's autogroups)
+        assert os.getpgid(pid) == pid != os.getpgid(0) and os.getsid(pid) == os.getsid(0)
         assert oct(scratch.stat().st_mode & 0o777) == "0o700"
         t = time.monotonic()
     assert time.monotonic() - t < 10   # stopped at once (SIGTERM), not after its plan

@@ -7,9 +7,10 @@ run in one process, partly serial). ``WarmUp`` starts one process at the lowest 
 (``nice 19``) that runs the later studies of the report on coarse grids into a scratch folder
 (``plan``: each entry's ``warm`` settings, else its ``quick`` ones, on the quick cycles, one
 process) only for what they leave behind in the kernel cache; their results are thrown away.
-It runs on the cycles the report leaves idle and yields the CPU whenever the report wants it; a
-kernel the report reaches while this process compiles it is waited for at the kernel's lock,
-then loaded, as from any other process. The scratch folder is removed and the process stopped
+A kernel the report reaches while this process compiles it is waited for at the kernel's lock,
+then loaded, as from any other process. The report's kernels see this process as a competitor
+(``hevdp.threads``) and run on one thread while it runs: the study it overlaps takes longer, the
+later ones compile nothing (net figures: ``docs/studies.md``). The scratch folder is removed and the process stopped
 when the report ends, however it ends.
 """
 
@@ -61,10 +62,14 @@ class WarmUp:
         try:
             self.scratch = Path(tempfile.mkdtemp(prefix="hevdp-warm-up-"))   # private (0700)
             with open(self.scratch / "log.txt", "wb") as log:
-                # a process group of its own: ``stop`` ends it with its compile children
+                # a process group of its own (``stop`` ends it with its compile children) in the
+                # report's session: with the scheduler's autogroups (``sched_autogroup_enabled``,
+                # common on desktops) a new session is a group of its own, and nice orders
+                # processes only within one group: the warm-up would take a core from the
+                # report's sweep workers as an equal
                 self.proc = subprocess.Popen([sys.executable, "-m", "hevdp.report.warm", str(self.scratch), *self.ids],
                                              stdin=subprocess.DEVNULL, stdout=log, stderr=log, cwd=os.getcwd(),
-                                             start_new_session=True)
+                                             process_group=0)
         except OSError:   # no scratch folder or no process: the report runs without (only slower)
             self.stop()
         return self
