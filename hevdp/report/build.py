@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-
 from ..errors import InputError, Interrupted
 from ..io.text import write_text_atomic
 from ..studies import thesis_values as tv
