@@ -309,6 +309,25 @@ def test_sigkill_of_parent_leaves_no_workers(tmp_path):
         proc.communicate()
 
 
+def test_an_interrupted_pool_has_no_worker_left_when_the_summary_is_rebuilt():
+    """On an interrupt the parent kills the workers and rebuilds the summary from the rows on
+    disk. A kill is not instant: a worker still alive then could rename one more row into
+    place after the rebuild (summary and rows apart). ``_stop_pool`` returns once every worker
+    is gone (before, both were still alive when it returned, in every run)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from hevdp.runner.sweep import _stop_pool
+
+    pool = ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("spawn"))
+    for _ in range(2):
+        pool.submit(time.sleep, 60)
+    procs = list(pool._processes.values())
+    assert len(procs) == 2 and _wait_for(lambda: all(p.is_alive() for p in procs), 30)
+    _stop_pool(pool)
+    assert not [p.pid for p in procs if p.is_alive()]
+
+
 # --- 7. size limits before work ----------------------------------------------------------
 
 def test_state_grid_too_fine_refused_before_allocation(tmp_path):

@@ -228,11 +228,20 @@ def _worker_init(parent_pid: int) -> None:
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Kill the workers at once (a running case is lost, but every file a case writes is
-    atomic, so nothing half-written remains) and release the pool without waiting for them."""
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+    atomic, so nothing half-written remains), return once they are gone and release the pool
+    without waiting for its queues. A kill is not instant: a worker in the middle of renaming
+    its case's row into place finishes that rename, and if it landed after the summary was
+    rebuilt from the rows on disk, the two would disagree."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
         try:
             proc.kill()
         except (OSError, ValueError):  # already gone or closed
+            pass
+    for proc in procs:
+        try:
+            proc.join(timeout=5.0)   # SIGKILL: milliseconds
+        except (OSError, ValueError, AssertionError):  # closed, or not this process's child
             pass
     pool.shutdown(wait=False, cancel_futures=True)
 
