@@ -313,7 +313,7 @@ def test_an_interrupted_pool_has_no_worker_left_when_the_summary_is_rebuilt():
     """On an interrupt the parent kills the workers and rebuilds the summary from the rows on
     disk. A kill is not instant: a worker still alive then could rename one more row into
     place after the rebuild (summary and rows apart). ``_stop_pool`` returns once every worker
-    is gone (before, both were still alive when it returned, in every run)."""
+    is gone (with the kill alone, both workers are still alive when it returns)."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
@@ -323,9 +323,14 @@ def test_an_interrupted_pool_has_no_worker_left_when_the_summary_is_rebuilt():
     for _ in range(2):
         pool.submit(time.sleep, 60)
     procs = list(pool._processes.values())
-    assert len(procs) == 2 and _wait_for(lambda: all(p.is_alive() for p in procs), 30)
-    _stop_pool(pool)
-    assert not [p.pid for p in procs if p.is_alive()]
+    try:
+        assert len(procs) == 2 and _wait_for(lambda: all(p.is_alive() for p in procs), 30)
+        _stop_pool(pool)
+        assert not [p.pid for p in procs if p.is_alive()]
+    finally:
+        for p in procs:   # a failing test leaves no sleeping worker behind
+            p.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
 # --- 7. size limits before work ----------------------------------------------------------
