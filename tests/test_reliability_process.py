@@ -323,10 +323,10 @@ def test_an_interrupted_pool_has_no_worker_left_when_the_summary_is_rebuilt():
     for _ in range(2):
         pool.submit(time.sleep, 60)
     procs = list(pool._processes.values())
-    try:
-        assert len(procs) == 2 and _wait_for(lambda: all(p.is_alive() for p in procs), 30)
+    try:   # the process table, not Process.is_alive: the pool's own thread may reap a worker first
+        assert len(procs) == 2 and _wait_for(lambda: all(_alive(p.pid) for p in procs), 30)
         _stop_pool(pool)
-        assert not [p.pid for p in procs if p.is_alive()]
+        assert not [p.pid for p in procs if _alive(p.pid)]
     finally:
         for p in procs:   # a failing test leaves no sleeping worker behind
             p.kill()
