@@ -10,8 +10,8 @@ process) only for what they leave behind in the kernel cache; their results are 
 A kernel the report reaches while this process compiles it is waited for at the kernel's lock,
 then loaded, as from any other process. The report's kernels see this process as a competitor
 (``hevdp.threads``) and run on one thread while it runs: the study it overlaps takes longer, the
-later ones compile nothing (net figures: ``docs/studies.md``). The scratch folder is removed and the process stopped
-when the report ends, however it ends.
+later ones compile nothing (net figures: ``docs/studies.md``). The scratch folder is removed and
+the process stopped when the report ends, however it ends.
 """
 
 from __future__ import annotations
