@@ -241,7 +241,7 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
     for proc in procs:
         try:
             proc.join(timeout=5.0)   # SIGKILL: milliseconds
-        except (OSError, ValueError, AssertionError):  # closed, or not this process's child
+        except (OSError, ValueError):  # closed
             pass
     pool.shutdown(wait=False, cancel_futures=True)
 
