@@ -52,6 +52,20 @@ def test_validate_prints_resolved_scenario():
     assert "efficiency_scale: 0.91" in r.stdout and "soc_final_tolerance" in r.stdout
 
 
+def test_a_run_without_figures_does_not_load_matplotlib(tmp_path):
+    """--no-plots (output.plots: false) keeps matplotlib out of the process, as the option's
+    help says: its import is a tenth of a short run's start."""
+    csv = braunschweig_head(60, tmp_path)
+    code = ("import sys\nfrom hevdp.cli import app\napp(sys.argv[1:], standalone_mode=False)\n"
+            "print(sorted(m for m in sys.modules if m.partition('.')[0] == 'matplotlib')[:3])\n")
+    r = subprocess.run([sys.executable, "-c", code, "run", "configs/reference.yaml", "--out", str(tmp_path / "out"),
+                        "--quiet", "--no-plots", "--set", f"cycle.name={csv}", *COARSE],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
+    assert (tmp_path / "out" / "summary.parquet").is_file() and not (tmp_path / "out" / "plots").exists()
+
+
 def test_run_short_cycle_writes_outputs(tmp_path, short_cycle):
     out = tmp_path / "out"
     r = hevdp("run", "configs/reference.yaml", "--out", str(out), "--quiet", "--set", f"cycle.name={short_cycle}", *COARSE)
