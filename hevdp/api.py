@@ -280,11 +280,11 @@ def solve(scenario, cycle: str | None = None, *, soc0: float | None = None,
     case the reference study runs. ``on_pass(k, n_passes, cost)`` is called after each IDP
     pass. A scenario with a sweep block is one case only with the sweep removed
     (``overrides={"sweep": {}}``, plus the values you want)."""
+    from .cycles import resolve_cycles
     from .io.parquet import with_case_columns, with_units
-    from .vehicles import case_setup, solve_case
-    from .vehicles.case import resolve_cycles
+    from .runner.expand import expand
     from .studies.reference import trajectory_with_passes
-    from .runner.sweep import expand
+    from .vehicles import case_setup, solve_case
 
     ls = _loaded(scenario)
     sc = ls.scenario

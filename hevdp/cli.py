@@ -183,11 +183,11 @@ def validate(config: Path = typer.Argument(..., help="scenario YAML file, or a b
              sets: Optional[List[str]] = SetOpt):
     """Check a scenario (its cycles exist, every case of its sweep block is valid); print it resolved, as YAML that loads again."""
     ls = _load(config, sets)
-    from .vehicles.case import resolve_cycles
+    from .cycles import resolve_cycles
     # the cycles exist (exit 2 naming the one that does not; one allowed to be missing warns)
     names = resolve_cycles(ls.scenario, None, lambda m: err.print(f"[yellow]warning:[/] {escape(m)}"))
     if ls.scenario.sweep:
-        from .runner.sweep import count_cases, expand
+        from .runner.expand import count_cases, expand
         count_cases(ls, None, names)  # an absurd sweep is refused before its cases are built
         err.print(f"{len(expand(ls, None, names))} cases")
     sys.stdout.write(ls.to_yaml())

@@ -32,6 +32,7 @@ import stat
 from dataclasses import dataclass, replace
 from numbers import Integral, Real
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,6 +40,9 @@ from hevdp import cycle_index
 from hevdp.errors import CycleError
 from hevdp.io.text import write_text_atomic
 from hevdp.resources import bundled, user_data_dir
+
+if TYPE_CHECKING:
+    from hevdp.config.schema import Scenario
 
 KMH_PER_MPS = 3.6
 MPS_PER_MPH = 0.44704  # exact: 1609.344 m / 3600 s
@@ -194,6 +198,31 @@ def find_cycle(name_or_path: str) -> Path:
         f"HEVDP_CYCLE_PATH or import a file with `hevdp cycles import FILE --name NAME`."
         f"{did_you_mean}"
     )
+
+
+def resolve_cycles(sc: Scenario, only: list[str] | None = None, warn=print) -> list[str]:
+    """A scenario's cycle names (its sweep's ``cycle.name`` or ``cycle.name``), restricted to
+    ``only``, each found (``find_cycle``); a missing one is skipped with a warning where the
+    scenario allows it (``cycle.missing: skip``), else a ``CycleError``."""
+    names = list(sc.sweep.get("cycle.name", sc.cycle.names))
+    if only:
+        unknown = [n for n in only if n not in names]
+        if unknown:
+            raise CycleError(f"--cycle {', '.join(unknown)}: not in the scenario's cycles ({', '.join(names)})")
+        names = [n for n in names if n in only]
+    found = []
+    for n in names:
+        try:
+            find_cycle(n)
+            found.append(n)
+        except CycleError as exc:
+            if sc.cycle.missing == "skip":
+                warn(f"skipping cycle {n}: {str(exc).splitlines()[0]}")
+            else:
+                raise
+    if not found:
+        raise CycleError(f"none of the cycles {', '.join(names)} was found")
+    return found
 
 
 # ----------------------------------------------------------------------------- reading

@@ -43,7 +43,7 @@ def benchmark(controller, scenario="causal", cycles: Sequence[str] | None = None
     import pandas as pd
 
     from ..config.loader import load_any as load_scenario
-    from ..vehicles.case import resolve_cycles
+    from ..cycles import resolve_cycles
 
     ls = load_scenario(scenario, overrides)
     sc = ls.scenario

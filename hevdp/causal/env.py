@@ -81,7 +81,7 @@ class HevEnv(gym.Env):
                  correction: str = "linear", cache: str | Path | None = None,
                  infeasible_penalty_L: float | None = None, fuel: str = "signals"):
         from ..config.loader import load_any as load_scenario
-        from ..vehicles.case import resolve_cycles
+        from ..cycles import resolve_cycles
 
         if correction not in ("linear", "dp"):
             raise ConfigError(f"correction: 'linear' or 'dp', got {correction!r}")

@@ -10,16 +10,17 @@ import math
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
-import pandas as pd
 
 from ..config.loader import dump_yaml
 from ..config.loader import shorten as short
 from ..config.schema import Scenario
 from ..errors import EnvironmentFailure, InfeasibleError, InputError
-from ..io.parquet import read_whole, with_case_columns, write_parquet
+
+if TYPE_CHECKING:   # pandas and pyarrow on use: listing a sweep's cases (validate) needs neither
+    import pandas as pd
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,7 @@ def verified(path: Path, fp: str, keep_rows: bool = False) -> "tuple[dict, pd.Da
         return None
     key = (str(path), st.st_mtime_ns, st.st_size, fp)
     if key not in _VERIFIED:
+        from ..io.parquet import read_whole
         try:   # page checksums and, for a row, its digest verified: a flipped bit redoes the case
             table, meta = read_whole(path)
             extra = meta.get("extra", {})
@@ -142,6 +144,9 @@ def case_error(exc: Exception) -> CaseFailure:
 def write_case(out: Path, case: Case, row: "dict | list[dict]", traj: "pd.DataFrame | None") -> "dict | list[dict]":
     """Write a finished case's trajectory, then its row or rows (atomic; the rows mark it done);
     returns them as written (case id and parameters first). Used by every executor."""
+    import pandas as pd
+
+    from ..io.parquet import with_case_columns, write_parquet
     head = {"case_id": case.case_id, **{f"param.{k}": v for k, v in case.assignments.items()}}
     rows = [{**head, **r} for r in (row if isinstance(row, list) else [row])]
     yaml_text = dump_yaml(case.scenario)

@@ -1,5 +1,5 @@
-"""Batch sweeps: expand a scenario into cases, run them in worker processes, write each
-finished case at once (atomic), resume what is already done. Cases that share work (a study's
+"""Batch sweeps: a scenario's cases (``hevdp.runner.expand``) run in worker processes, each
+finished case written at once (atomic), what is already done resumed. Cases that share work (a study's
 ``CaseGroups``) run together in one task, each still written as its own case.
 
 A case is the scenario with a set of dotted assignments (the cartesian product of the
@@ -20,7 +20,6 @@ Layout under the output folder::
 
 from __future__ import annotations
 
-import itertools
 import multiprocessing as mp
 import os
 import signal
@@ -36,39 +35,17 @@ from typing import Any, Callable
 import pandas as pd
 
 from .. import signals
-from ..config.keys import case_key, stable_hash
-from ..config.loader import LoadedScenario, apply_overrides
-from ..config.loader import shorten as short
+from ..config.loader import LoadedScenario
+from ..cycles import resolve_cycles
 from ..errors import EnvironmentFailure, InfeasibleError, InputError, Interrupted
 from ..io.outdir import FolderGuard
 from ..io.parquet import write_parquet
-from ..vehicles.case import pass_progress, resolve_cycles
+from ..vehicles.case import pass_progress
 from ..workers import without_main_script
 from . import status as sweep_status
 from .cases import Case, CaseFn, case_error, check_finite, compute_case, is_done, row_path, verified, write_case
 from .executors import current_executor
-from .fingerprints import fingerprint
-
-
-def expand(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_names: list[str] | None = None) -> list[Case]:
-    """Cases of a scenario: its cycles x the cartesian product of its sweep block. A sweep
-    key that is not a valid scenario path is an error naming it."""
-    sc = ls.scenario
-    axes: dict[str, list] = {}
-    names = cycle_names if cycle_names is not None else list(sc.sweep.get("cycle.name", sc.cycle.names))
-    if only_cycles:
-        names = [n for n in names if n in only_cycles]
-    axes["cycle.name"] = names
-    for k, v in sc.sweep.items():
-        if k != "cycle.name":
-            axes[k] = list(v)
-    base = sc.model_copy(update={"sweep": {}})
-    cases = []
-    for combo in itertools.product(*axes.values()):
-        assign = dict(zip(axes.keys(), combo))
-        case_sc = apply_overrides(base, assign, origin=f"{ls.path}: sweep case {short(assign)}")
-        cases.append(Case(stable_hash(case_key(case_sc))[:12], assign, case_sc, fingerprint(case_sc, ls.base_dir)))
-    return cases
+from .expand import count_cases, expand
 
 
 def _run_one(fn: CaseFn, case: Case, base_dir: str, out: str, threads: int):
@@ -369,17 +346,6 @@ def failures_error(failures: list[tuple[Case, str]], n_cases: int) -> "InputErro
 def trajectory_paths(out: Path, cases: list[Case]) -> dict[str, Path]:
     """Per case id, the file of its trajectory (it may not exist for a failed case)."""
     return {c.case_id: Path(out) / "cases" / f"case={c.case_id}" / "part.parquet" for c in cases}
-
-
-def count_cases(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_names: list[str] | None = None) -> int:
-    """How many cases ``expand`` gives (the product of the axis lengths, nothing built);
-    ``SizeError`` above the limit of ``hevdp.limits.max_cases``."""
-    from ..limits import check_case_count
-    sc = ls.scenario
-    names = cycle_names if cycle_names is not None else list(sc.sweep.get("cycle.name", sc.cycle.names))
-    axes = {"cycle.name": len([n for n in names if not only_cycles or n in only_cycles])}
-    axes.update({k: len(v) for k, v in sc.sweep.items() if k != "cycle.name"})
-    return check_case_count(axes, str(ls.path))
 
 
 def run_sweep(ls: LoadedScenario, fn: CaseFn, out: Path, only, jobs: int | None, progress, warn,

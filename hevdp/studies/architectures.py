@@ -12,10 +12,10 @@ import numpy as np
 import pandas as pd
 
 from ..config.loader import LoadedScenario, load_scenario_data
+from ..cycles import resolve_cycles
 from ..errors import InfeasibleError, VehicleCannotFollowCycle
 from ..io.parquet import write_parquet
 from ..vehicles import build_bus, case_cycle, solve_case
-from ..vehicles.case import resolve_cycles
 from .tail import finish
 
 

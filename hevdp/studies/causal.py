@@ -30,12 +30,12 @@ from ..causal.optimum import Optimum
 from ..causal.simulator import simulate
 from ..config.loader import LoadedScenario
 from ..config.schema import Scenario
+from ..cycles import resolve_cycles
 from ..errors import ConfigError, InfeasibleError
 from ..plots import causal as cplots
 from ..runner.cases import Case, NAN_MEANS_UNDEFINED
 from ..runner.sweep import run_sweep
 from ..vehicles import architecture_of, case_cycle, case_setup
-from ..vehicles.case import resolve_cycles
 from .tail import finish, finished_traces
 
 SUMMARY_COLUMNS = ["architecture", "cycle", "strategy", "fuel_L", "fuel_corrected_L", "gap_to_optimum_pct",

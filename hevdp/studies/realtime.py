@@ -27,12 +27,11 @@ from ..causal.optimum import Optimum
 from ..causal.simulator import simulate
 from ..config.loader import LoadedScenario
 from ..config.schema import Scenario
-from ..cycles import find_cycle
+from ..cycles import find_cycle, resolve_cycles
 from ..errors import ConfigError, CycleError, InfeasibleError
 from ..runner.cases import Case, NAN_MEANS_UNDEFINED
 from ..runner.sweep import run_sweep
 from ..vehicles import architecture_of, case_cycle, case_setup
-from ..vehicles.case import resolve_cycles
 from .tail import cell, finish, finished_traces
 
 SUMMARY_COLUMNS = ["architecture", "cycle", "strategy", "horizon_s", "forecast", "fuel_L", "fuel_corrected_L",

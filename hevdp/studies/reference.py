@@ -10,12 +10,12 @@ import numpy as np
 import pandas as pd
 
 from ..config.loader import LoadedScenario
+from ..cycles import resolve_cycles
 from ..errors import InfeasibleError
 from ..io.parquet import write_parquet
 from ..runner.cases import Case
 from ..runner.sweep import run_sweep
 from ..vehicles import build_bus, case_cycle, case_setup, solve_case, solve_family_cases
-from ..vehicles.case import resolve_cycles
 from ..vehicles.series.powertrain import evaluate
 from .tail import finish
 

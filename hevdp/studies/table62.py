@@ -7,10 +7,10 @@ from pathlib import Path
 import pandas as pd
 
 from ..config.loader import LoadedScenario, apply_overrides
+from ..cycles import resolve_cycles
 from ..io.parquet import write_parquet
 from ..io.text import write_text_atomic
 from ..vehicles import build_bus, case_cycle, solve_case
-from ..vehicles.case import resolve_cycles
 from ..vehicles.series.powertrain import evaluate
 from . import thesis_values as thesis
 

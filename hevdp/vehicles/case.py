@@ -1,8 +1,8 @@
 """A case of any architecture: the cycle with the vehicle's per-stage demand on it
-(``CaseCycle``, ``checked_case_cycle``), the scenario's cycles (``resolve_cycles``), a cycle's
-power characteristics (``cycle_power_characteristics``) and the bridge to the DP engine with
-the scenario's solver settings and progress per pass (``run_solver``, ``pass_progress``;
-``solve_one_by_one`` for a family of cases without shared work)."""
+(``CaseCycle``, ``checked_case_cycle``), a cycle's power characteristics
+(``cycle_power_characteristics``) and the bridge to the DP engine with the scenario's solver
+settings and progress per pass (``run_solver``, ``pass_progress``; ``solve_one_by_one`` for a
+family of cases without shared work)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from .. import cycles as cyc
 from ..config.schema import Scenario
 from ..dp import IDPResult, run
 from ..dp.blocks import STAGE_PROGRESS
-from ..errors import CycleError, InfeasibleError, VehicleCannotFollowCycle
+from ..errors import InfeasibleError, VehicleCannotFollowCycle
 from ..models.vehicle import stage_kinematics, wheel_power_W
 from .compile_ahead import NOTICE as COMPILE_NOTICE
 
@@ -42,29 +42,6 @@ def checked_case_cycle(bus, name: str, dt_s: float, repetitions: int, demand, in
     if bad is not None:
         raise VehicleCannotFollowCycle(f"the vehicle cannot follow cycle {c.name} (time step {bad[0]}): {bad[1]}")
     return CaseCycle(c.name, c, dem)
-
-
-def resolve_cycles(sc: Scenario, only: list[str] | None = None, warn=print) -> list[str]:
-    """The scenario's cycle names, restricted to ``only``; missing ones skipped if allowed."""
-    names = list(sc.sweep.get("cycle.name", sc.cycle.names))
-    if only:
-        unknown = [n for n in only if n not in names]
-        if unknown:
-            raise CycleError(f"--cycle {', '.join(unknown)}: not in the scenario's cycles ({', '.join(names)})")
-        names = [n for n in names if n in only]
-    found = []
-    for n in names:
-        try:
-            cyc.find_cycle(n)
-            found.append(n)
-        except CycleError as exc:
-            if sc.cycle.missing == "skip":
-                warn(f"skipping cycle {n}: {str(exc).splitlines()[0]}")
-            else:
-                raise
-    if not found:
-        raise CycleError(f"none of the cycles {', '.join(names)} was found")
-    return found
 
 
 def cycle_power_characteristics(bus, c: cyc.Cycle) -> dict:
