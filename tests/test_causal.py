@@ -246,6 +246,7 @@ def test_study_writes_summary_table_and_plots(tmp_path):
     assert (tmp_path / "shared" / "causal.md").read_text() == (out / "tables" / "causal.md").read_text()
     for f in ("soc_bs120.png", "s_bs120.png", "fuel_gap.png"):
         assert (out / "plots" / f).stat().st_size > 1000
+        assert (out / "plots" / f).with_suffix(".pdf").read_bytes()[:5] == b"%PDF-", f   # the default formats
     traj = pd.read_parquet(out / "cases" / f"case={s['case_id'].iloc[0]}" / "part.parquet")
     assert list(traj.columns[:2]) == ["cycle", "case_id"] and "soc_thermostat" in traj.columns
     # run again: the finished case is reused (an interrupted run resumes), the results unchanged

@@ -19,6 +19,7 @@ from conftest import braunschweig_head
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["duration_s", "length_km", "mean_speed_kmh", "max_speed_kmh", "idle_time_s", "mean_power_kW", "max_power_kW", "brake_energy_kWh"]
 COARSE = ["--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=10", "--set", "solver.iterations=2"]
+PNG = ["--set", "output.figure_formats=[png]"]   # the thermal figures' PDFs: the quick report (test_report.py)
 
 
 def hevdp(*args, cwd=ROOT):
@@ -120,7 +121,7 @@ def test_malformed_cycle_exit_2(tmp_path):
 def test_thermal_study_columns_and_outputs(tmp_path, short_cycle):
     out = tmp_path / "th"
     r = hevdp("run", "configs/thermal.yaml", "--out", str(out), "--quiet", "--set", f"cycle.name={short_cycle}",
-              "--set", "sweep.study.thermal.cop=[2]", *COARSE)
+              "--set", "sweep.study.thermal.cop=[2]", *COARSE, *PNG)
     assert r.returncode == 0, r.stderr
     s = pd.read_parquet(out / "summary.parquet")
     for col in ["cycle", "resistance_model", "cop", "fuel_L", "temperature_max_C"]:

@@ -47,7 +47,8 @@ def test_validate_round_trips(tmp_path, config):
 def test_run_json_and_table_with_swept_columns(tmp_path):
     cyc = braunschweig_head(60, tmp_path)
     args = ["run", "reference", "--out", str(tmp_path / "o"), "-j", "1", "--set", f"cycle.name={cyc}",
-            "--set", "sweep.vehicle.battery.capacity_Ah=[40, 60]", *COARSE]
+            "--set", "sweep.vehicle.battery.capacity_Ah=[40, 60]", *COARSE,
+            "--set", "output.figure_formats=[png]"]   # the reference figures in every format: test_plots.py
     r = hevdp_cli(*args, "--json", "-q", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)

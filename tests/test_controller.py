@@ -239,7 +239,8 @@ def test_study_on_other_architectures(arch, tmp_path):
     p = braunschweig_head(120, tmp_path)
     out = tmp_path / "out"
     sets = [f"cycle.name={p}", "solver.current_step_A=10", "solver.iterations=1",
-            "study.causal.strategies=[power_follower,ecms_const]", "study.causal.aecms.train_cycles=null"]
+            "study.causal.strategies=[power_follower,ecms_const]", "study.causal.aecms.train_cycles=null",
+            "output.figure_formats=[png]"]   # the causal figures' PDFs: test_causal.py
     r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", CONFIGS[arch], "--out", str(out), "--quiet",
                         *[a for s in sets for a in ("--set", s)]], cwd=ROOT, capture_output=True, text=True,
                        timeout=600)

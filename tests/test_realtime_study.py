@@ -92,6 +92,7 @@ def test_study_writes_the_table_with_every_strategy(study):
     for f in ("gap_over_horizon.png", "soc_braunschweig_head.png", "policy_sdp_braunschweig_head.png",
               "policy_sdp_shortest_path_manhattan_head.png"):
         assert (out / "plots" / f).stat().st_size > 1000, f
+        assert (out / "plots" / f).with_suffix(".pdf").read_bytes()[:5] == b"%PDF-", f   # the default formats
 
 
 @pytest.mark.slow
