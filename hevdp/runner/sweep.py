@@ -1,6 +1,6 @@
 """Batch sweeps: a scenario's cases (``hevdp.runner.expand``) run in worker processes, each
-finished case written at once (atomic), what is already done resumed. Cases that share work (a study's
-``CaseGroups``) run together in one task, each still written as its own case.
+finished case written at once (atomic), what is already done resumed. Cases that share work
+(a study's ``CaseGroups``) run together in one task, each still written as its own case.
 
 A case is the scenario with a set of dotted assignments (the cartesian product of the
 ``sweep:`` block, plus one value per listed cycle). Its id is a hash of the resolved case
