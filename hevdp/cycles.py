@@ -1,4 +1,5 @@
-"""Driving cycles: find, read, validate, resample, repeat, characterise and import speed traces.
+"""Driving cycles: find, read, validate, resample, repeat, characterise and import speed traces,
+and a scenario's cycles found (``resolve_cycles``).
 
 A cycle is a speed trace over time, optionally with a road grade. Inside the package everything
 is SI: time in s, speed in m/s, grade in percent. Supported input formats:
