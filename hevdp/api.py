@@ -56,7 +56,7 @@ def _as_named(ls: LoadedScenario, cycles: Sequence[str] | None) -> list[str] | N
     if not cycles:
         return None
     sc = ls.scenario
-    names = list(sc.sweep.get("cycle.name", sc.cycle.names))
+    names = sc.cycle_names
     alias = {a: n for n in names for a in (Path(n).name, str(Path(n).resolve())) if a not in names}
     return [c if c in names else alias.get(c, alias.get(str(Path(c).resolve()), c)) for c in cycles]
 

@@ -202,10 +202,10 @@ def find_cycle(name_or_path: str) -> Path:
 
 
 def resolve_cycles(sc: Scenario, only: list[str] | None = None, warn=print) -> list[str]:
-    """A scenario's cycle names (its sweep's ``cycle.name`` or ``cycle.name``), restricted to
-    ``only``, each found (``find_cycle``); a missing one is skipped with a warning where the
-    scenario allows it (``cycle.missing: skip``), else a ``CycleError``."""
-    names = list(sc.sweep.get("cycle.name", sc.cycle.names))
+    """A scenario's cycle names (``Scenario.cycle_names``), restricted to ``only``, each found
+    (``find_cycle``); a missing one is skipped with a warning where the scenario allows it
+    (``cycle.missing: skip``), else a ``CycleError``."""
+    names = sc.cycle_names
     if only:
         unknown = [n for n in only if n not in names]
         if unknown:

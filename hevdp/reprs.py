@@ -35,7 +35,7 @@ def html_table(kind: str, fields: dict, frame=None, rows: int = 10) -> str:
 def scenario_fields(sc) -> dict:
     """The few fields of a scenario that tell it apart."""
     fields = {"name": sc.name, "study": sc.study.kind, "vehicle": f"{sc.vehicle.architecture}: {sc.vehicle.name}",
-              "cycles": list(sc.sweep.get("cycle.name", sc.cycle.names))}
+              "cycles": sc.cycle_names}
     if sc.sweep:
         fields["sweep"] = {k: len(v) for k, v in sc.sweep.items()}
     return fields

@@ -872,3 +872,9 @@ class Scenario(_Strict):
             if key.startswith("sweep"):
                 raise ValueError(f"sweep {key}: cannot sweep the sweep block")
         return v
+
+    @property
+    def cycle_names(self) -> list[str]:
+        """The cycles the scenario's cases cover: its sweep's ``cycle.name`` values, else
+        ``cycle.name``."""
+        return list(self.sweep.get("cycle.name", self.cycle.names))

@@ -47,7 +47,7 @@ def run_entry(run: StudyRun, quick_cycles: list[str] | None, progress, jobs: int
         ls = load_scenario(run.config, run.sets)
         only = None
         if quick_cycles:
-            names = list(ls.scenario.sweep.get("cycle.name", ls.scenario.cycle.names))
+            names = ls.scenario.cycle_names
             only = [n for n in names if n in quick_cycles] or None
             left = [n for n in names if n not in quick_cycles]
             if left:

@@ -19,7 +19,7 @@ def expand(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_names
     key that is not a valid scenario path is an error naming it."""
     sc = ls.scenario
     axes: dict[str, list] = {}
-    names = cycle_names if cycle_names is not None else list(sc.sweep.get("cycle.name", sc.cycle.names))
+    names = cycle_names if cycle_names is not None else sc.cycle_names
     if only_cycles:
         names = [n for n in names if n in only_cycles]
     axes["cycle.name"] = names
@@ -40,7 +40,7 @@ def count_cases(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_
     ``SizeError`` above the limit of ``hevdp.limits.max_cases``."""
     from ..limits import check_case_count
     sc = ls.scenario
-    names = cycle_names if cycle_names is not None else list(sc.sweep.get("cycle.name", sc.cycle.names))
+    names = cycle_names if cycle_names is not None else sc.cycle_names
     axes = {"cycle.name": len([n for n in names if not only_cycles or n in only_cycles])}
     axes.update({k: len(v) for k, v in sc.sweep.items() if k != "cycle.name"})
     return check_case_count(axes, str(ls.path))
