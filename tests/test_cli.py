@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 import json
 import subprocess
 import sys
@@ -52,33 +51,6 @@ def test_validate_prints_resolved_scenario():
     r = hevdp("validate", "configs/reference.yaml")
     assert r.returncode == 0, r.stderr
     assert "efficiency_scale: 0.91" in r.stdout and "soc_final_tolerance" in r.stdout
-
-
-def _loaded_after(args, packages) -> list[str]:
-    """Which of ``packages`` a command loads: ``hevdp ARGS`` in a fresh process (exit 0)."""
-    code = ("import sys\nfrom hevdp.cli import app\napp(sys.argv[2:], standalone_mode=False)\n"
-            "print(sorted({m.partition('.')[0] for m in sys.modules} & set(sys.argv[1].split(','))))\n")
-    r = subprocess.run([sys.executable, "-c", code, ",".join(packages), *args], cwd=ROOT, capture_output=True,
-                       text=True, timeout=600)
-    assert r.returncode == 0, r.stderr
-    return ast.literal_eval(r.stdout.strip().splitlines()[-1])
-
-
-def test_a_run_without_figures_does_not_load_matplotlib(tmp_path):
-    """--no-plots (output.plots: false) keeps matplotlib out of the process, as the option's
-    help says: its import is a tenth of a short run's start."""
-    csv = braunschweig_head(60, tmp_path)
-    assert _loaded_after(["run", "configs/reference.yaml", "--out", str(tmp_path / "out"), "--quiet", "--no-plots",
-                          "--set", f"cycle.name={csv}", *COARSE], ["matplotlib"]) == []
-    assert (tmp_path / "out" / "summary.parquet").is_file() and not (tmp_path / "out" / "plots").exists()
-
-
-def test_validate_loads_neither_the_engine_nor_pandas():
-    """validate checks the cycles and lists a sweep's cases without numba (a scenario without
-    a sweep), pandas or matplotlib: half its start (0.8 -> 0.5 s)."""
-    assert _loaded_after(["validate", "configs/reference.yaml"], ["numba", "pandas", "matplotlib"]) == []
-    # a sweep's fingerprints read the architecture's input tables: its package loads the engine
-    assert _loaded_after(["validate", "configs/cost_optimal.yaml"], ["pandas", "matplotlib"]) == []
 
 
 def test_run_short_cycle_writes_outputs(tmp_path, short_cycle):

@@ -1,9 +1,11 @@
 """The first minute of a new user: a light start (``hevdp --help`` loads neither numba nor
-pandas nor matplotlib), a cold kernel cache that says it compiles and keeps that time out of
+pandas nor matplotlib; ``validate`` neither pandas nor, without a sweep, numba; a run without
+figures no matplotlib), a cold kernel cache that says it compiles and keeps that time out of
 ``runtime_s``, and ``--no-plots``."""
 
 from __future__ import annotations
 
+import ast
 import os
 import subprocess
 import sys
@@ -16,6 +18,7 @@ from conftest import braunschweig_head
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("numba", "pandas", "pyarrow", "matplotlib", "pydantic")
+COARSE = ["--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=10", "--set", "solver.iterations=2"]
 
 
 def test_the_command_line_starts_light():
@@ -26,13 +29,39 @@ def test_the_command_line_starts_light():
     assert r.stdout.strip() == "[]"
 
 
+def _loaded_after(args, packages) -> list[str]:
+    """Which of ``packages`` a command loads: ``hevdp ARGS`` in a fresh process (exit 0)."""
+    code = ("import sys\nfrom hevdp.cli import app\napp(sys.argv[2:], standalone_mode=False)\n"
+            "print(sorted({m.partition('.')[0] for m in sys.modules} & set(sys.argv[1].split(','))))\n")
+    r = subprocess.run([sys.executable, "-c", code, ",".join(packages), *args], cwd=ROOT, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    return ast.literal_eval(r.stdout.strip().splitlines()[-1])
+
+
+def test_a_run_without_figures_does_not_load_matplotlib(tmp_path):
+    """--no-plots (output.plots: false) keeps matplotlib out of the process, as the option's
+    help says: its import is a tenth of a short run's start."""
+    csv = braunschweig_head(60, tmp_path)
+    assert _loaded_after(["run", "configs/reference.yaml", "--out", str(tmp_path / "out"), "--quiet", "--no-plots",
+                          "--set", f"cycle.name={csv}", *COARSE], ["matplotlib"]) == []
+    assert (tmp_path / "out" / "summary.parquet").is_file() and not (tmp_path / "out" / "plots").exists()
+
+
+def test_validate_loads_neither_the_engine_nor_pandas():
+    """validate checks the cycles and lists a sweep's cases without numba (a scenario without
+    a sweep), pandas or matplotlib: half its start (0.8 -> 0.5 s)."""
+    assert _loaded_after(["validate", "configs/reference.yaml"], ["numba", "pandas", "matplotlib"]) == []
+    # a sweep's fingerprints read the architecture's input tables: its package loads the engine
+    assert _loaded_after(["validate", "configs/cost_optimal.yaml"], ["pandas", "matplotlib"]) == []
+
+
 @pytest.mark.slow
 def test_cold_cache_says_it_compiles_and_keeps_it_out_of_runtime(tmp_path):
     csv = braunschweig_head(60, tmp_path)
     env = dict(os.environ, HEVDP_CACHE_DIR=str(tmp_path / "kernels"))
     r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "reference", "--set", f"cycle.name={csv}",
-                        "--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=10", "--set",
-                        "solver.iterations=2", "--out", str(tmp_path / "out"), "--no-plots"],
+                        *COARSE, "--out", str(tmp_path / "out"), "--no-plots"],
                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1800)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "compiling kernels (one-off): " in r.stderr and "cached for later runs" in r.stderr
