@@ -48,6 +48,17 @@ def test_a_run_without_figures_does_not_load_matplotlib(tmp_path):
     assert (tmp_path / "out" / "summary.parquet").is_file() and not (tmp_path / "out" / "plots").exists()
 
 
+def test_a_cost_study_without_figures_draws_none(tmp_path):
+    """output.plots: false holds for the cost study too, whose figures were drawn with its
+    tables: no plots/ folder, no matplotlib."""
+    csv = braunschweig_head(60, tmp_path)
+    assert _loaded_after(["run", "configs/cost_optimal.yaml", "--out", str(tmp_path / "out"), "--quiet", "--no-plots",
+                          "--set", f"cycle.name={csv}", "--set", "sweep.vehicle.battery.capacity_Ah=[40]",
+                          "--set", "sweep.objective.beta=[0, 1]", "--set", "solver.method=dp",
+                          "--set", "solver.soc_step=0.01"], ["matplotlib"]) == []
+    assert (tmp_path / "out" / "tables" / "table_6_9.md").is_file() and not (tmp_path / "out" / "plots").exists()
+
+
 def test_validate_loads_neither_the_engine_nor_pandas():
     """validate checks the cycles and lists a sweep's cases without numba (a scenario without
     a sweep), pandas or matplotlib: half its start (0.8 -> 0.5 s)."""

@@ -1,5 +1,6 @@
-"""Tables 6.9-6.14 (and the Appendix C equivalents) and Figures 6.20-6.23 of the cost study,
-with the thesis's printed values beside ours (Braunschweig; the other cycles are withheld)."""
+"""Tables 6.9-6.14 (and the Appendix C equivalents) of the cost study, with the thesis's printed
+values beside ours (Braunschweig; the other cycles are withheld). Its Figures 6.20-6.23:
+``hevdp.plots.costs``."""
 
 from __future__ import annotations
 
@@ -11,7 +12,6 @@ import pandas as pd
 from ..config.schema import CostStudyConfig
 from ..io.text import write_text_atomic
 from ..models import aging
-from ..plots import costs as cplots
 from . import thesis_values as thesis
 
 # The thesis's printed values (Braunschweig; the other cycles are withheld): hevdp/studies/thesis_values.yaml
@@ -100,12 +100,12 @@ def table_6_13(lc: pd.DataFrame, cycle: str, path: Path, fuel: float, bat: float
 
 
 def write_all(summary: pd.DataFrame, lc: pd.DataFrame, c: CostStudyConfig, out: Path) -> list[Path]:
-    tdir, pdir = Path(out) / "tables", Path(out) / "plots"
+    """Every table of 6.4 (Tables 6.9-6.11, 6.13, 6.14) under ``out/tables``."""
+    tdir = Path(out) / "tables"
     paths = [table_6_9(summary, tdir / "table_6_9.md"), table_6_10(summary, c, tdir / "table_6_10.md")]
     for cyc in summary["cycle"].unique():
         suffix = "" if cyc == "braunschweig" else f"_{cyc}"
         paths.append(table_6_11(lc, cyc, tdir / f"table_6_11{suffix}.md"))
         paths.append(table_6_13(lc, cyc, tdir / f"table_6_13{suffix}.md", 1.0, 500.0, "6.13", T613))
         paths.append(table_6_13(lc, cyc, tdir / f"table_6_14{suffix}.md", 2.0, 200.0, "6.14", T614))
-        paths += cplots.figures(summary, lc, c, cyc, pdir)
     return paths

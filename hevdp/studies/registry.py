@@ -30,9 +30,6 @@ def run_study(ls: LoadedScenario, out: Path, only, progress, warn, jobs: int | N
     fn = study_function(kind)
     from ..vehicles import require_study
     require_study(ls.scenario.vehicle, kind, f"{ls.path}: ")
-    if ls.scenario.output.plots:   # matplotlib only for figures: a run without them does not load it
-        from ..plots import style
-        style.set_formats(ls.scenario.output.figure_formats)   # the study's figures, PNG + these
     if ls.scenario.sweep and not BY_KIND[kind].sweep:
         from ..errors import ConfigError
         raise ConfigError(f"{ls.path}: sweep: the {kind} study does not take a sweep block")

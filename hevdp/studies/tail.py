@@ -32,6 +32,8 @@ def finish(ls: LoadedScenario, out: Path, cases: list, summary: pd.DataFrame, fa
         for rel, text in (files() if files else {}).items():
             write_text_atomic(out / rel, text)
         if plots is not None and ls.scenario.output.plots:
+            from ..plots import style   # matplotlib only for figures: a run without them does not load it
+            style.set_formats(ls.scenario.output.figure_formats)   # the study's figures, PNG + these
             plots()
     dest = ls.scenario.output.tables_dir
     if dest and not failures and not summary.empty:
