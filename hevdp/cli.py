@@ -370,35 +370,44 @@ def _notices_as_warning_lines() -> None:
 def main() -> None:
     """Entry point: exit 0 done, 2 bad input, 3 infeasible, 4 environment (disk, memory),
     130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP (docs/reliability.md)."""
-    from . import environment, signals
+    from . import signals
     signals.install()   # SIGTERM (scancel, kill) and SIGHUP (a closed terminal) as Ctrl-C
     _notices_as_warning_lines()
+    sys.exit(execute())
+
+
+def execute(args: Optional[List[str]] = None, prog_name: Optional[str] = None) -> int:
+    """One command (``args``, else the process's arguments) and its exit code: a bad input, an
+    infeasible scenario or a failure of the machine told in one line on stderr. An interrupted
+    command exits the process at once (``_exit_interrupted``). ``main`` wraps it with the
+    process's signal handlers and notices; a test calls it to run a command in its own process."""
+    from . import environment, signals
     try:
         environment.check_process()   # a deleted working folder, NUMBA_NUM_THREADS=0, ...
-        rc = app(standalone_mode=False)
+        rc = app(args=args, prog_name=prog_name, standalone_mode=False)
     except Interrupted as exc:  # a sweep stopped by a signal: its finished cases are on disk
         _exit_interrupted(str(exc), exc.exit_code)
     except (InputError, EnvironmentFailure) as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
-        sys.exit(exc.exit_code)
+        return exc.exit_code
     except (OSError, MemoryError) as exc:   # the machine: a full disk, a read-only folder, no memory
         err.print(f"[bold red]error:[/] {escape(environment.describe(exc))}", highlight=False, soft_wrap=True)
-        sys.exit(EnvironmentFailure.exit_code)
+        return EnvironmentFailure.exit_code
     except KeyboardInterrupt as exc:
         _exit_interrupted("interrupted; finished outputs are kept", signals.exit_code(getattr(exc, "signum", None)))
     except typer.Abort:
-        sys.exit(130)
+        return 130
     except typer.Exit as exc:
-        sys.exit(getattr(exc, "exit_code", 0) or 0)
+        return getattr(exc, "exit_code", 0) or 0
     except Exception as exc:  # usage errors of the command line itself
         show = getattr(exc, "show", None)
         if show is None or not hasattr(exc, "exit_code"):
             raise
         show()
-        sys.exit(2)
+        return 2
     if rc == 130:  # typer turns a KeyboardInterrupt outside a sweep into the return value 130
         _exit_interrupted("interrupted; finished outputs are kept", signals.exit_code())
-    sys.exit(rc if isinstance(rc, int) else 0)
+    return rc if isinstance(rc, int) else 0
 
 
 def _exit_interrupted(message: str, code: int = 130) -> None:
