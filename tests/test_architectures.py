@@ -3,13 +3,12 @@ cycle and coarse grids: one row per vehicle, the table and the figure, equal bat
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -19,11 +18,11 @@ def test_architectures_study_table_and_figure(tmp_path):
     c = tmp_path / "bs80.csv"
     np.savetxt(c, d, delimiter=",", header="time_s,speed_kmh", comments="", fmt="%.4f")
     out = tmp_path / "o"
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/architectures.yaml", "--quiet", "--out", str(out),
-                        "--set", f"cycle.name={c}", "--set", "solver.method=dp", "--set", "solver.soc_step=0.005",
-                        "--set", "solver.current_step_A=5", "--set", "vehicle.battery.capacity_Ah=50",
-                        "--set", "output.figure_formats=[png]"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=900)
+    r = hevdp("run", "configs/architectures.yaml", "--quiet", "--out", str(out),
+              "--set", f"cycle.name={c}", "--set", "solver.method=dp", "--set", "solver.soc_step=0.005",
+              "--set", "solver.current_step_A=5", "--set", "vehicle.battery.capacity_Ah=50",
+              "--set", "output.figure_formats=[png]",
+              cwd=ROOT, timeout=900)
     assert r.returncode == 0, r.stderr
     s = pd.read_parquet(out / "summary.parquet")
     assert list(s["architecture"]) == ["series", "parallel", "fuelcell"] and s["feasible"].all()

@@ -4,8 +4,6 @@ cycle cuts."""
 from __future__ import annotations
 
 import dataclasses
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +18,7 @@ from hevdp.vehicles.series.problems import build_soc_problem
 from hevdp.vehicles.soc import control_grid
 
 from conftest import cycle_file, slice_demand
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 DSOC = 1e-3            # DP grid of these tests
@@ -203,8 +202,8 @@ def test_ecms_with_dp_s_reproduces_dp_controls(bus, demands):
 
 def _validate(*sets):
     args = [a for s in sets for a in ("--set", s)]
-    return subprocess.run([sys.executable, "-m", "hevdp.cli", "validate", "configs/causal.yaml", *args],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    return hevdp("validate", "configs/causal.yaml", *args,
+                 cwd=ROOT, timeout=120)
 
 
 @pytest.mark.parametrize("sets, key", [
@@ -231,8 +230,8 @@ def test_study_writes_summary_table_and_plots(tmp_path):
     sets = [f"cycle.name={p}", "solver.soc_step=0.005", "solver.current_step_A=10", "solver.iterations=1",
             "study.causal.strategies=[thermostat,ecms_const,aecms]", "study.causal.aecms.train_cycles=null",
             f"output.tables_dir={tmp_path / 'shared'}"]   # as the Makefile's targets: results/tables
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/causal.yaml", "--out", str(out), "--quiet",
-                        *[a for s in sets for a in ("--set", s)]], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = hevdp("run", "configs/causal.yaml", "--out", str(out), "--quiet",
+              *[a for s in sets for a in ("--set", s)], cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr
     s = pd.read_parquet(out / "summary.parquet")
     # the sweep's layout: case id and swept parameters first, then the study's columns
@@ -250,8 +249,8 @@ def test_study_writes_summary_table_and_plots(tmp_path):
     traj = pd.read_parquet(out / "cases" / f"case={s['case_id'].iloc[0]}" / "part.parquet")
     assert list(traj.columns[:2]) == ["cycle", "case_id"] and "soc_thermostat" in traj.columns
     # run again: the finished case is reused (an interrupted run resumes), the results unchanged
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/causal.yaml", "--out", str(out),
-                        *[a for s in sets for a in ("--set", s)]], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = hevdp("run", "configs/causal.yaml", "--out", str(out),
+              *[a for s in sets for a in ("--set", s)], cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr
     assert "1 of 1 cases already done" in r.stderr + r.stdout
     pd.testing.assert_frame_equal(pd.read_parquet(out / "summary.parquet"), s)

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,15 +12,12 @@ import pytest
 from hevdp.io.parquet import read_metadata
 
 from conftest import braunschweig_head
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["duration_s", "length_km", "mean_speed_kmh", "max_speed_kmh", "idle_time_s", "mean_power_kW", "max_power_kW", "brake_energy_kWh"]
 COARSE = ["--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=10", "--set", "solver.iterations=2"]
 PNG = ["--set", "output.figure_formats=[png]"]   # the thermal figures' PDFs: the quick report (test_report.py)
-
-
-def hevdp(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "hevdp.cli", *args], cwd=cwd, capture_output=True, text=True, timeout=600)
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,6 @@ results table with the swept columns, exit code 3 for an infeasible scenario."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -13,15 +11,11 @@ import pytest
 import hevdp
 
 from conftest import braunschweig_head
+from cli_harness import hevdp as hevdp_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 LONG = " ".join(["a long description that a console would wrap"] * 4)
 COARSE = ["--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=10", "--set", "solver.iterations=2"]
-
-
-def hevdp_cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "hevdp.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=600)
 
 
 def test_version():

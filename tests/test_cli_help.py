@@ -7,6 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from hevdp.cli import app
+from cli_harness import hevdp
 
 COMMANDS = [["run"], ["status"], ["validate"], ["cycles", "list"], ["cycles", "info"], ["cycles", "import"],
             ["plot", "models"], ["table"], ["reproduce"], ["version"]]
@@ -34,10 +35,7 @@ def test_options_say_what_they_take():
 
 
 def test_unknown_scenario_lists_the_bundled_ones(tmp_path):
-    import subprocess
-    import sys
 
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "nosuch"], cwd=tmp_path, capture_output=True,
-                       text=True, timeout=120)
+    r = hevdp("run", "nosuch", cwd=tmp_path, timeout=120)
     assert r.returncode == 2
     assert "not a bundled scenario" in r.stderr and "reference" in r.stderr and "cost_optimal" in r.stderr

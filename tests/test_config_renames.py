@@ -16,6 +16,7 @@ from hevdp.config.keys import COSMETIC, case_key, scenario_key, stable_hash
 from hevdp.config.loader import load_scenario_data
 from hevdp.errors import ConfigError, HevdpWarning
 from hevdp.runner.sweep import expand
+from cli_harness import hevdp as hevdp_cli
 
 ROOT = Path(__file__).resolve().parent.parent
 OLD = {"egu_power_min_kW": 5, "egu_power_max_kW": 300, "egu_price_EUR_per_kW": 90}
@@ -91,11 +92,8 @@ def test_an_output_folder_written_with_the_old_keys_resumes_with_the_new(tmp_pat
 
 
 def test_the_cli_says_so_in_one_warning_line():
-    import subprocess
-    import sys
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "validate", "configs/sizing_sources.yaml",
-                        "--set", "study.sizing.egu_power_max_kW=500"], cwd=ROOT, capture_output=True, text=True,
-                       timeout=300)
+    r = hevdp_cli("validate", "configs/sizing_sources.yaml",
+                  "--set", "study.sizing.egu_power_max_kW=500", cwd=ROOT, timeout=300)
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if "deprecated" in ln]
     assert lines == ["warning: study.sizing.egu_power_max_kW is deprecated: it is now study.sizing.source_power_max_kW "

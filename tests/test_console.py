@@ -3,8 +3,6 @@ a fuel cell's fuel named a diesel equivalent."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -12,15 +10,16 @@ import pandas as pd
 from hevdp.cli import print_results
 
 from conftest import braunschweig_head
+from cli_harness import hevdp
 
 COARSE = ["--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=10", "--set", "solver.iterations=1"]
 
 
 def test_causal_console_tells_strategies_apart_and_keeps_tables_whole(tmp_path):
     csv = braunschweig_head(60, tmp_path)
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "causal", "--set", f"cycle.name={csv}", *COARSE,
-                        "--set", "sweep={}", "--out", str(tmp_path / "out"), "--no-plots"], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=900)
+    r = hevdp("run", "causal", "--set", f"cycle.name={csv}", *COARSE,
+              "--set", "sweep={}", "--out", str(tmp_path / "out"), "--no-plots", cwd=tmp_path,
+              timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     table = [line for line in r.stdout.splitlines() if line.startswith("|")]
     assert table and all(line.rstrip().endswith("|") for line in table), table   # no row broken at 80 columns

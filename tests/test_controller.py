@@ -4,8 +4,6 @@ series, fuel-cell and parallel buses, on the DP's own problem (coarse current gr
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +16,7 @@ from hevdp.causal.case import make_case
 from hevdp.causal.simulator import simulate
 
 from conftest import cycle_file
+from cli_harness import hevdp as hevdp_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = {"series": "configs/causal.yaml", "fuelcell": "configs/causal_fuelcell.yaml",
@@ -220,9 +219,9 @@ def test_no_admissible_current_stops_with_step_and_cause():
 
 
 def test_thermostat_on_parallel_bus_exits_2(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/causal_parallel.yaml", "--out",
-                        str(tmp_path / "o"), "--set", "study.causal.strategies=[thermostat]"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    r = hevdp_cli("run", "configs/causal_parallel.yaml", "--out",
+                  str(tmp_path / "o"), "--set", "study.causal.strategies=[thermostat]",
+                  cwd=ROOT, timeout=300)
     assert r.returncode == 2, r.stderr
     assert "thermostat does not apply to a parallel vehicle" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "o" / "summary.parquet").exists()
@@ -241,9 +240,8 @@ def test_study_on_other_architectures(arch, tmp_path):
     sets = [f"cycle.name={p}", "solver.current_step_A=10", "solver.iterations=1",
             "study.causal.strategies=[power_follower,ecms_const]", "study.causal.aecms.train_cycles=null",
             "output.figure_formats=[png]"]   # the causal figures' PDFs: test_causal.py
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", CONFIGS[arch], "--out", str(out), "--quiet",
-                        *[a for s in sets for a in ("--set", s)]], cwd=ROOT, capture_output=True, text=True,
-                       timeout=600)
+    r = hevdp_cli("run", CONFIGS[arch], "--out", str(out), "--quiet",
+                  *[a for s in sets for a in ("--set", s)], cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr
     s = pd.read_parquet(out / "summary.parquet")
     assert list(s["architecture"]) == [arch] * 3 and list(s["strategy"]) == ["dp_optimum", "power_follower", "ecms_const"]

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import subprocess
-import sys
 from decimal import Decimal
 from pathlib import Path
 
@@ -19,6 +17,8 @@ from hevdp import cycle_definitions, cycle_index
 from hevdp import cycles as cyc
 from hevdp.cycles import (CycleError, Cycle, _csv_text, find_cycle, idle_span_s, import_cycle, kinematics,
                           load_cycle, read_cycle_file)
+
+from cli_harness import hevdp as cli
 
 ROOT = Path(__file__).resolve().parents[1]
 CYCLES = ROOT / "cycles"
@@ -166,11 +166,6 @@ def test_importable_cycle_says_how_to_get_it(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(CycleError, match=r"'sort1' is not shipped.*hevdp cycles import FILE --name sort1"):
         find_cycle("SORT1")
-
-
-def cli(*args, cwd, env=None):
-    return subprocess.run([sys.executable, "-m", "hevdp.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=300, env=env)
 
 
 def test_cycles_list_and_info(tmp_path):

@@ -3,20 +3,18 @@ and recorded, never blamed on the battery; a band the grid can hit is left as it
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
+from cli_harness import hevdp as hevdp_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 COARSE_DP = ["--set", "solver.method=dp", "--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=4"]
 
 
 def test_coarse_parallel_manhattan_runs_with_the_band_recorded(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/parallel_reference.yaml", "--cycle", "manhattan",
-                        *COARSE_DP, "--out", str(tmp_path / "out"), "--quiet"], cwd=ROOT, capture_output=True,
-                       text=True, timeout=600)
+    r = hevdp_cli("run", "configs/parallel_reference.yaml", "--cycle", "manhattan",
+                  *COARSE_DP, "--out", str(tmp_path / "out"), "--quiet", cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     row = pd.read_parquet(tmp_path / "out" / "summary.parquet").iloc[0]
     assert row["soc_final_tolerance"] == 0.005 * (1 + 1e-9)

@@ -6,8 +6,6 @@ infeasible vehicle and for studies that do not apply."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -24,6 +22,7 @@ from hevdp.vehicles.fuelcell import FuelCellBus, VehicleCannotFollowCycle, evalu
 from hevdp.vehicles.series import dp_model as sd
 
 from conftest import brute_force_onestate, check_source_sizing, run_cost_study
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "hevdp" / "models" / "data" / "raw" / "advisor_FC_ANL50H2.csv"
@@ -149,11 +148,11 @@ def test_shutdown_needs_no_more_hydrogen_than_idling(tmp_path):
 def test_infeasible_vehicle_exits_2_with_time_and_cause(tmp_path):
     """Fuel cell and battery far too small for the cycle: exit 2, the time step and the cause."""
     c = cut(tmp_path, 0, 120)
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/fuelcell_reference.yaml", "--quiet",
-                        "--out", str(tmp_path / "o"), "--set", f"cycle.name={c}",
-                        "--set", "vehicle.fuel_cell.max_power_kW=20", "--set", "vehicle.battery.capacity_Ah=5",
-                        "--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=2", "--set", "solver.iterations=1"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = hevdp("run", "configs/fuelcell_reference.yaml", "--quiet",
+              "--out", str(tmp_path / "o"), "--set", f"cycle.name={c}",
+              "--set", "vehicle.fuel_cell.max_power_kW=20", "--set", "vehicle.battery.capacity_Ah=5",
+              "--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=2", "--set", "solver.iterations=1",
+              cwd=ROOT, timeout=600)
     assert r.returncode == 2, r.stderr
     assert "cannot follow cycle" in r.stderr and "time step" in r.stderr and "at t = " in r.stderr
     assert "vehicle.fuel_cell.max_power_kW" in r.stderr and "Traceback" not in r.stderr
@@ -166,9 +165,9 @@ def test_vehicle_error_names_the_stage(tmp_path):
 
 
 def test_series_only_study_is_a_clear_error(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/fuelcell_reference.yaml", "--quiet",
-                        "--out", str(tmp_path / "o"), "--set", "study.kind=thermal"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = hevdp("run", "configs/fuelcell_reference.yaml", "--quiet",
+              "--out", str(tmp_path / "o"), "--set", "study.kind=thermal",
+              cwd=ROOT, timeout=600)
     assert r.returncode == 2 and "not defined for a fuelcell vehicle" in r.stderr and "Traceback" not in r.stderr
 
 

@@ -7,8 +7,6 @@ that do not apply, and the seam's dispatch."""
 from __future__ import annotations
 
 import itertools
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +19,7 @@ from hevdp.vehicles import architecture_of, case_setup
 from hevdp.vehicles.parallel import ParallelBus, VehicleCannotFollowCycle, dp_model as dm, evaluate, problem
 
 from conftest import brute_force_onestate, check_source_sizing, run_cost_study
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -103,12 +102,12 @@ def test_energy_balance_closes_along_optimum(tmp_path):
 def test_infeasible_vehicle_exits_2_with_time_and_cause(tmp_path):
     """A machine and engine far too small for the cycle: exit 2, the time step and the cause."""
     c = cut(tmp_path, 0, 120)
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/parallel_reference.yaml", "--quiet",
-                        "--out", str(tmp_path / "o"), "--set", f"cycle.name={c}",
-                        "--set", "vehicle.engine.max_power_kW=20", "--set", "vehicle.motor.continuous_torque_Nm=40",
-                        "--set", "vehicle.motor.max_torque_Nm=40", "--set", "solver.soc_step=0.01",
-                        "--set", "solver.current_step_A=10", "--set", "solver.iterations=1"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = hevdp("run", "configs/parallel_reference.yaml", "--quiet",
+              "--out", str(tmp_path / "o"), "--set", f"cycle.name={c}",
+              "--set", "vehicle.engine.max_power_kW=20", "--set", "vehicle.motor.continuous_torque_Nm=40",
+              "--set", "vehicle.motor.max_torque_Nm=40", "--set", "solver.soc_step=0.01",
+              "--set", "solver.current_step_A=10", "--set", "solver.iterations=1",
+              cwd=ROOT, timeout=600)
     assert r.returncode == 2, r.stderr
     assert "time step" in r.stderr and "at t = " in r.stderr and "cannot follow" in r.stderr
     assert "Traceback" not in r.stderr
@@ -124,9 +123,9 @@ def test_vehicle_error_names_the_stage(tmp_path):
 
 
 def test_series_only_study_is_a_clear_error(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/parallel_reference.yaml", "--quiet",
-                        "--out", str(tmp_path / "o"), "--set", "study.kind=thermal"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=600)
+    r = hevdp("run", "configs/parallel_reference.yaml", "--quiet",
+              "--out", str(tmp_path / "o"), "--set", "study.kind=thermal",
+              cwd=ROOT, timeout=600)
     assert r.returncode == 2 and "not defined for a parallel vehicle" in r.stderr and "Traceback" not in r.stderr
 
 

@@ -4,8 +4,6 @@ trains on the test cycle."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +12,7 @@ import pytest
 
 from hevdp.errors import ConfigError
 from hevdp.studies import realtime as rt
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 SECONDS = 120
@@ -38,8 +37,8 @@ def _heads(folder: Path) -> list[Path]:
 
 def _run(out: Path, sets: list[str], timeout: int = 900):
     args = [a for s in sets for a in ("--set", s)]
-    return subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "configs/realtime.yaml", "--out", str(out),
-                           "--quiet", *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    return hevdp("run", "configs/realtime.yaml", "--out", str(out),
+                 "--quiet", *args, cwd=ROOT, timeout=timeout)
 
 
 @pytest.fixture(scope="module")

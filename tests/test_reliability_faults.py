@@ -15,15 +15,11 @@ import pytest
 
 from hevdp.config.loader import load_scenario
 from hevdp.errors import ConfigError, InputError
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "hevdp" / "models" / "data"
 REFERENCE = ROOT / "configs" / "reference.yaml"
-
-
-def hevdp(*args, cwd=ROOT, timeout=300, env=None):
-    return subprocess.run([sys.executable, "-m", "hevdp.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, env=env)
 
 
 # ------------------------------------------------------------------ impossible maps

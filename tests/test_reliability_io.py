@@ -5,8 +5,6 @@ resume that verifies every file of a finished case. Coarse grids and short cycle
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -17,15 +15,11 @@ import yaml
 
 from hevdp.config.loader import load_scenario
 from hevdp.errors import ConfigError, CycleError, InfeasibleError
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE_VEHICLE = ROOT / "configs" / "vehicles" / "series_bus.yaml"
 COARSE = ["--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=20", "--set", "solver.method=dp"]
-
-
-def hevdp(*args, cwd=ROOT, timeout=300):
-    return subprocess.run([sys.executable, "-m", "hevdp.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout)
 
 
 def write(path: Path, text: str) -> Path:

@@ -17,6 +17,8 @@ import pytest
 import yaml
 from test_cli import short_cycle  # noqa: F401  (fixture: the first 300 s of Braunschweig)
 
+from cli_harness import hevdp
+
 ROOT = Path(__file__).resolve().parents[1]
 COARSE = ["--set", "solver.soc_step=0.01", "--set", "solver.current_step_A=10", "--set", "solver.iterations=2"]
 
@@ -57,11 +59,6 @@ codegen._TEMPLATE_DIR = Path(sys.argv[1])
 m = codegen.load_kernels("template_tiny", codegen.ModelFunctions("tiny_model_rel", (("__MODEL_COST__", "cost"),)))
 print(repr(m.forward(np.linspace(0.0, 1.0, 7))))
 '''
-
-
-def hevdp(*args, env=None, cwd=ROOT, timeout=600):
-    return subprocess.run([sys.executable, "-m", "hevdp.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout, env=env)
 
 
 def env_with(**kw) -> dict:
@@ -411,7 +408,7 @@ def test_no_runtime_warning_reaches_the_terminal(tmp_path, short_cycle):
     }
     codes = {}
     for what, args in runs.items():
-        r = hevdp(*args, timeout=300)
+        r = hevdp(*args, timeout=300, process=True)
         assert "Warning" not in r.stderr and "Traceback" not in r.stderr, (what, r.stderr)
         codes[what] = r.returncode
     assert codes == {"valid": 0, "infinite mass": 2, "1e308 km/h": 2}
