@@ -27,6 +27,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PROG = "python -m hevdp.cli"
+# A sweep's cases in the command's own process, for a test of what a study writes: a pool
+# worker is a new interpreter too (1.5-2 s of CPU to start, a study's kernels loaded again);
+# test_sweep.py, test_caller_state.py and the reliability tests check the pool itself.
+ONE_PROCESS = ("--jobs", "1")
 
 # before any test: pytest records each test's warnings by replacing these two
 _SHOW = warnings.showwarning

@@ -12,7 +12,7 @@ import pytest
 from hevdp.io.parquet import read_metadata
 
 from conftest import braunschweig_head
-from cli_harness import hevdp
+from cli_harness import ONE_PROCESS, hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ["duration_s", "length_km", "mean_speed_kmh", "max_speed_kmh", "idle_time_s", "mean_power_kW", "max_power_kW", "brake_energy_kWh"]
@@ -88,7 +88,7 @@ def test_malformed_cycle_exit_2(tmp_path):
 def test_thermal_study_columns_and_outputs(tmp_path, short_cycle):
     out = tmp_path / "th"
     r = hevdp("run", "configs/thermal.yaml", "--out", str(out), "--quiet", "--set", f"cycle.name={short_cycle}",
-              "--set", "sweep.study.thermal.cop=[2]", *COARSE, *PNG)
+              "--set", "sweep.study.thermal.cop=[2]", *COARSE, *PNG, *ONE_PROCESS)
     assert r.returncode == 0, r.stderr
     s = pd.read_parquet(out / "summary.parquet")
     for col in ["cycle", "resistance_model", "cop", "fuel_L", "temperature_max_C"]:
@@ -105,7 +105,7 @@ def test_thermal_study_columns_and_outputs(tmp_path, short_cycle):
 def test_start_stop_study_columns_and_outputs(tmp_path, short_cycle):
     out = tmp_path / "ss"
     r = hevdp("run", "configs/start_stop.yaml", "--out", str(out), "--quiet", "--set", f"cycle.name={short_cycle}",
-              "--set", "sweep.study.start_stop.t_idle_min_s=[0, 5, 20]", *COARSE)
+              "--set", "sweep.study.start_stop.t_idle_min_s=[0, 5, 20]", *COARSE, *ONE_PROCESS)
     assert r.returncode == 0, r.stderr
     s = pd.read_parquet(out / "summary.parquet").sort_values("t_idle_min_s")
     for col in ["cycle", "t_idle_min_s", "fuel_L", "n_starts"]:

@@ -12,7 +12,7 @@ import pytest
 
 from hevdp.errors import ConfigError
 from hevdp.studies import realtime as rt
-from cli_harness import hevdp
+from cli_harness import ONE_PROCESS, hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 SECONDS = 120
@@ -37,8 +37,8 @@ def _heads(folder: Path) -> list[Path]:
 
 def _run(out: Path, sets: list[str], timeout: int = 900):
     args = [a for s in sets for a in ("--set", s)]
-    return hevdp("run", "configs/realtime.yaml", "--out", str(out),
-                 "--quiet", *args, cwd=ROOT, timeout=timeout)
+    return hevdp("run", "configs/realtime.yaml", "--out", str(out), "--quiet", *ONE_PROCESS, *args, cwd=ROOT,
+                 timeout=timeout)
 
 
 @pytest.fixture(scope="module")

@@ -83,7 +83,7 @@ CI_STUDIES = ["models", "reference", "cost_optimal", "thermal"]
 def test_quick_report(tmp_path):
     """`hevdp reproduce --quick`: every chapter-6 table appears, every figure it shows is a real image."""
     from hevdp.report.build import reproduce
-    md, page = reproduce(tmp_path, quick=True, only=CI_STUDIES, log=lambda m: None)
+    md, page = reproduce(tmp_path, quick=True, only=CI_STUDIES, jobs=1, log=lambda m: None)   # in this process (the pool: test_sweep.py)
     text, html = md.read_text(), page.read_text()
     for n in CHAPTER6:
         assert f"### Table {n}:" in text and f"id='table-{n}'" in html, n
