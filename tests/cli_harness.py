@@ -3,16 +3,17 @@
 code and the text the command wrote to its stdout and stderr.
 
 A new interpreter costs a test about 1.2 s of CPU before the command starts (numpy, pandas,
-numba, hevdp's imports) and the kernels load again in each; the suite ran some 200 of them. The
-command runs here as ``hevdp.cli.main`` runs it (``hevdp.cli.execute``, the warnings of a fresh
-interpreter, hevdp's notices as ``warning:`` lines), in the folder ``cwd``, its output captured
-at the file descriptors so that what the sweep's worker processes write is captured too. An
-exception that escapes is a traceback on stderr and exit code 1, as in a process.
+numba, hevdp's imports), and the kernels load again in each. The command runs here as
+``hevdp.cli.main`` runs it (``hevdp.cli.execute``, the warnings of a new interpreter, hevdp's
+notices as ``warning:`` lines), in the folder ``cwd``, its output captured at the file
+descriptors, so that what a sweep's worker processes write is captured too. An exception that
+escapes is a traceback on stderr and exit code 1, as in a process.
 
-What only a process shows stays a process: a test that passes ``env`` (the environment is read
-at import: ``NUMBA_*``, ``HEVDP_CACHE_DIR``), and the tests of signals, of what a command
-imports and of a fresh interpreter, which call ``subprocess`` themselves. ``HEVDP_TEST_CLI=process``
-runs every call here as a process too, to compare both ways."""
+What only a process shows stays a process: a call with ``env`` (the environment is read at
+import: ``NUMBA_*``, ``HEVDP_CACHE_DIR``) or ``process=True`` (what reaches a terminal), and the
+tests of signals, of what a command imports and of a new interpreter, which call ``subprocess``
+themselves. ``HEVDP_TEST_CLI=process`` runs every call as a process, to compare both ways
+(``test_cli_conventions.py`` compares a few commands each run)."""
 
 from __future__ import annotations
 

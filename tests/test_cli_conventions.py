@@ -24,6 +24,21 @@ def test_version():
         assert r.returncode == 0 and r.stdout == f"{hevdp.__version__}\n"
 
 
+@pytest.mark.parametrize("args", [
+    ["--version"],
+    ["run", "--bogus"],                                                        # usage: exit 2
+    ["validate", "configs/reference.yaml", "--set", "solver.soc_step=-1"],     # bad input: one line
+    ["validate", "configs/sizing_sources.yaml", "--set", "study.sizing.egu_power_max_kW=500"],  # a notice
+    ["cycles", "info", "manhattan", "--json"],
+])
+def test_a_command_in_the_test_process_answers_as_its_own_process(args):
+    """Most of the suite runs the command line in the test's process (tests/cli_harness.py):
+    the exit code, stdout and stderr are those of the command's own process."""
+    here, apart = hevdp_cli(*args), hevdp_cli(*args, process=True)
+    assert (here.returncode, here.stdout, here.stderr) == (apart.returncode, apart.stdout, apart.stderr)
+    assert here.stdout or here.stderr
+
+
 @pytest.mark.parametrize("config", ["reference.yaml", "cost_optimal.yaml"])
 def test_validate_round_trips(tmp_path, config):
     """validate a.yaml > b.yaml && validate b.yaml: the same scenario, the same text."""
