@@ -39,8 +39,8 @@ run: $(STAMP)
 
 # two pytest workers (pytest-xdist), a test file each at a time: a fresh clone's kernels compile
 # two at a time (docs/dev/notes.md); TEST_WORKERS=0 runs the suite in one process. The package's
-# bytecode first: where PYTHONDONTWRITEBYTECODE is set (CI images), each of the suite's 200-odd
-# child processes would compile hevdp's sources again (the child-process test files 9 % slower).
+# bytecode first: where PYTHONDONTWRITEBYTECODE is set (CI images), each of the suite's child
+# processes would compile hevdp's sources again (the child-process test files 9 % slower).
 TEST_WORKERS ?= 2
 test: $(STAMP)
 	@$(BIN)/python -m compileall -q hevdp || true
