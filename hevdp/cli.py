@@ -380,7 +380,8 @@ def execute(args: Optional[List[str]] = None, prog_name: Optional[str] = None) -
     """One command (``args``, else the process's arguments) and its exit code: a bad input, an
     infeasible scenario or a failure of the machine told in one line on stderr. An interrupted
     command exits the process at once (``_exit_interrupted``). ``main`` wraps it with the
-    process's signal handlers and notices; a test calls it to run a command in its own process."""
+    process's signal handlers and notices; the test suite calls it to run a command in the
+    test's process, without a new interpreter."""
     from . import environment, signals
     try:
         environment.check_process()   # a deleted working folder, NUMBA_NUM_THREADS=0, ...

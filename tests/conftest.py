@@ -11,6 +11,7 @@ import pytest
 
 from hevdp import cycles as cyc
 from hevdp.errors import CycleError
+
 from cli_harness import hevdp
 
 # the shared folder beside the checkout (CI lays it there); cycles there are never committed
@@ -104,7 +105,6 @@ def brute_force_onestate(prob, features, cost, n_features: int) -> tuple[float, 
 def run_cost_study(tmp_path: Path, vehicle_file: str, cycle: Path):
     """The cost-optimal study (eq. 6.4) with beta 0 and 1 on a cycle cut and a packaged vehicle
     file (``configs/vehicles/<vehicle_file>``), through the CLI; its summary sorted by beta."""
-
     import pandas as pd
 
     root = Path(__file__).resolve().parents[1]
@@ -118,8 +118,7 @@ study: {{kind: cost_optimal, costs: {{hours_per_year: [2000], fuel_prices_EUR_pe
 output: {{plots: false}}
 sweep: {{objective.beta: [0, 1]}}
 """)
-    r = hevdp("run", str(f), "--quiet", "--out", str(tmp_path / "o"),
-              cwd=root, timeout=600)
+    r = hevdp("run", str(f), "--quiet", "--out", str(tmp_path / "o"), cwd=root, timeout=600)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "o" / "answer.md").exists()
     return pd.read_parquet(tmp_path / "o" / "summary.parquet").sort_values("beta")

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+
 from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,6 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from hevdp.cli import app
+
 from cli_harness import hevdp
 
 COMMANDS = [["run"], ["status"], ["validate"], ["cycles", "list"], ["cycles", "info"], ["cycles", "import"],

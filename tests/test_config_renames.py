@@ -16,6 +16,7 @@ from hevdp.config.keys import COSMETIC, case_key, scenario_key, stable_hash
 from hevdp.config.loader import load_scenario_data
 from hevdp.errors import ConfigError, HevdpWarning
 from hevdp.runner.sweep import expand
+
 from cli_harness import hevdp as hevdp_cli
 
 ROOT = Path(__file__).resolve().parent.parent

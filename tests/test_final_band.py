@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pandas as pd
+
 from cli_harness import hevdp as hevdp_cli
 
 ROOT = Path(__file__).resolve().parents[1]

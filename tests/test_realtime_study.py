@@ -12,6 +12,7 @@ import pytest
 
 from hevdp.errors import ConfigError
 from hevdp.studies import realtime as rt
+
 from cli_harness import ONE_PROCESS, hevdp
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,6 +15,7 @@ import pytest
 
 from hevdp.config.loader import load_scenario
 from hevdp.errors import ConfigError, InputError
+
 from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -15,6 +15,7 @@ import yaml
 
 from hevdp.config.loader import load_scenario
 from hevdp.errors import ConfigError, CycleError, InfeasibleError
+
 from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
