@@ -44,8 +44,9 @@ def _as_process() -> bool:
 
 def hevdp(*args, cwd=ROOT, env=None, timeout=600, process=False) -> subprocess.CompletedProcess:
     """The command ``hevdp ARGS`` run in ``cwd``: in this process, or as a process when ``env``
-    is given, ``process`` asks for one (what reaches a terminal) or ``HEVDP_TEST_CLI=process``;
-    ``timeout`` applies to a process only."""
+    is given, ``process`` asks for one (what reaches a terminal) or ``HEVDP_TEST_CLI=process``.
+    ``timeout`` applies to a process; a command that hangs in this process ends with the test
+    at the suite's timeout (pytest-timeout, pyproject.toml)."""
     argv = [sys.executable, "-m", "hevdp.cli", *map(str, args)]
     if process or env is not None or _as_process():
         return subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
