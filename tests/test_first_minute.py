@@ -48,6 +48,19 @@ def test_a_run_without_figures_does_not_load_matplotlib(tmp_path):
     assert (tmp_path / "out" / "summary.parquet").is_file() and not (tmp_path / "out" / "plots").exists()
 
 
+def test_no_study_loads_matplotlib_before_it_draws():
+    """Every study's function (hevdp.studies.registry) loads its figures' modules only in its
+    plots step: a run with output.plots false, and every pool worker of a sweep, go without
+    matplotlib (0.1-0.2 s of each process's start)."""
+    code = ("import sys\nfrom hevdp.studies.registry import STUDIES, study_function\n"
+            "for kind in STUDIES: study_function(kind)\n"
+            "print(len(STUDIES), 'matplotlib' in sys.modules)\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    from hevdp.studies.registry import STUDIES
+    assert r.stdout.split() == [str(len(STUDIES)), "False"]
+
+
 def test_a_cost_study_without_figures_draws_none(tmp_path):
     """output.plots: false holds for the cost study too, whose figures were drawn with its
     tables: no plots/ folder, no matplotlib."""

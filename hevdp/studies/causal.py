@@ -32,7 +32,6 @@ from ..config.loader import LoadedScenario
 from ..config.schema import Scenario
 from ..cycles import resolve_cycles
 from ..errors import ConfigError, InfeasibleError
-from ..plots import causal as cplots
 from ..runner.cases import Case, NAN_MEANS_UNDEFINED
 from ..runner.sweep import run_sweep
 from ..vehicles import architecture_of, case_cycle, case_setup
@@ -246,6 +245,7 @@ def run_causal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: 
         return {"tables/causal.md": text, "answer.md": text}
 
     def plots() -> None:
+        from ..plots import causal as cplots   # matplotlib: only where figures are drawn
         labels = [r["strategy"] + _sweep_label(r) for _, r in summary.iterrows()]
         cplots.causal_figures(summary.assign(label=labels), finished_traces(cases, summary, out), out / "plots")
 

@@ -27,7 +27,6 @@ from ..cycles import load_cycle
 from ..errors import InfeasibleError
 from ..models.motor_thermal import MotorThermal, continuous_cooling_power_W
 from ..models.vehicle import stage_kinematics
-from ..plots import motors as mplots
 from ..runner.cases import Case
 from ..runner.sweep import run_sweep, trajectory_paths
 from ..vehicles import build_bus
@@ -323,6 +322,7 @@ def run_sizing_motors(ls: LoadedScenario, out: Path, only, progress, warn=print,
         return {"tables/table_6_5.md": text, "tables/second_gear.md": gears, "answer.md": text + "\n" + gears}
 
     def plots() -> None:
+        from ..plots import motors as mplots   # matplotlib: only where figures are drawn
         mplots.figure_6_13(summary, trajectory_paths(out, cases), out / "plots")
         if summary["gear2_factor"].nunique() > 1:
             mplots.figures_6_14_6_15(summary, out / "plots")

@@ -15,7 +15,6 @@ import pandas as pd
 from ..config.loader import LoadedScenario, apply_overrides
 from ..config.schema import Scenario
 from ..errors import InfeasibleError, VehicleCannotFollowCycle
-from ..plots import sizing as splots
 from ..runner.cases import Case
 from ..runner.sweep import run_sweep
 from ..vehicles import architecture_of, case_setup, solve_case
@@ -103,5 +102,10 @@ def pareto_table(sc: Scenario, summary: pd.DataFrame) -> str:
 def run_sizing_sources(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs: int | None = None) -> pd.DataFrame:
     sc = ls.scenario
     cases, summary, failures = run_sweep(ls, sizing_case, out, only, jobs, progress, warn)
+
+    def plots() -> None:
+        from ..plots import sizing as splots   # matplotlib: only where figures are drawn
+        splots.sizing_figures(summary, out / "plots")
+
     return finish(ls, out, cases, summary, failures, files=lambda: {"tables/pareto_sources.md": pareto_table(sc, summary)},
-                  plots=lambda: splots.sizing_figures(summary, out / "plots"), needs_every_case=True)
+                  plots=plots, needs_every_case=True)

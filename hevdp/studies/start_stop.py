@@ -13,7 +13,6 @@ import pandas as pd
 from ..config.loader import LoadedScenario
 from ..config.schema import Scenario
 from ..io.parquet import write_parquet
-from ..plots import start_stop as splots
 from ..runner.cases import Case
 from ..runner.sweep import CaseOrder, cycle_stages, run_sweep
 from ..vehicles import case_setup
@@ -133,5 +132,8 @@ def run_start_stop(ls: LoadedScenario, out: Path, only, progress, warn=print, jo
         text = start_stop_table(summary, limits)
         return {"tables/start_stop.md": text, "answer.md": text}
 
-    return finish(ls, out, cases, summary, failures, files=files,
-                  plots=lambda: splots.figures_6_29_6_30(summary, limits, out / "plots"))
+    def plots() -> None:
+        from ..plots import start_stop as splots   # matplotlib: only where figures are drawn
+        splots.figures_6_29_6_30(summary, limits, out / "plots")
+
+    return finish(ls, out, cases, summary, failures, files=files, plots=plots)

@@ -12,7 +12,6 @@ import pandas as pd
 from ..config.loader import LoadedScenario
 from ..errors import ConfigError
 from ..models import battery_thermal as bt
-from ..plots import thermal as tplots
 from ..runner.cases import Case
 from ..runner.sweep import CaseOrder, run_sweep, trajectory_paths
 from ..vehicles import case_setup
@@ -112,5 +111,8 @@ def run_thermal(ls: LoadedScenario, out: Path, only, progress, warn=print, jobs:
         text = table_6_15(summary)
         return {"tables/table_6_15.md": text, "answer.md": text}
 
-    return finish(ls, out, cases, summary, failures, files=files,
-                  plots=lambda: tplots.figure_6_27(summary, trajectory_paths(out, cases), out / "plots"))
+    def plots() -> None:
+        from ..plots import thermal as tplots   # matplotlib: only where figures are drawn
+        tplots.figure_6_27(summary, trajectory_paths(out, cases), out / "plots")
+
+    return finish(ls, out, cases, summary, failures, files=files, plots=plots)
