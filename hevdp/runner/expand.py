@@ -14,19 +14,21 @@ from .cases import Case
 from .fingerprints import fingerprint
 
 
+def _axes(ls: LoadedScenario, only_cycles: list[str] | None, cycle_names: list[str] | None) -> dict[str, list]:
+    """The sweep's axes, cycles first: the cycle names (``cycle_names``, else the scenario's,
+    restricted to ``only_cycles``), then every other swept key with its values."""
+    sc = ls.scenario
+    names = cycle_names if cycle_names is not None else sc.cycle_names
+    axes = {"cycle.name": [n for n in names if not only_cycles or n in only_cycles]}
+    axes.update({k: list(v) for k, v in sc.sweep.items() if k != "cycle.name"})
+    return axes
+
+
 def expand(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_names: list[str] | None = None) -> list[Case]:
     """Cases of a scenario: its cycles x the cartesian product of its sweep block. A sweep
     key that is not a valid scenario path is an error naming it."""
-    sc = ls.scenario
-    axes: dict[str, list] = {}
-    names = cycle_names if cycle_names is not None else sc.cycle_names
-    if only_cycles:
-        names = [n for n in names if n in only_cycles]
-    axes["cycle.name"] = names
-    for k, v in sc.sweep.items():
-        if k != "cycle.name":
-            axes[k] = list(v)
-    base = sc.model_copy(update={"sweep": {}})
+    axes = _axes(ls, only_cycles, cycle_names)
+    base = ls.scenario.model_copy(update={"sweep": {}})
     cases = []
     for combo in itertools.product(*axes.values()):
         assign = dict(zip(axes.keys(), combo))
@@ -39,8 +41,5 @@ def count_cases(ls: LoadedScenario, only_cycles: list[str] | None = None, cycle_
     """How many cases ``expand`` gives (the product of the axis lengths, nothing built);
     ``SizeError`` above the limit of ``hevdp.limits.max_cases``."""
     from ..limits import check_case_count
-    sc = ls.scenario
-    names = cycle_names if cycle_names is not None else sc.cycle_names
-    axes = {"cycle.name": len([n for n in names if not only_cycles or n in only_cycles])}
-    axes.update({k: len(v) for k, v in sc.sweep.items() if k != "cycle.name"})
-    return check_case_count(axes, str(ls.path))
+    axes = _axes(ls, only_cycles, cycle_names)
+    return check_case_count({k: len(v) for k, v in axes.items()}, str(ls.path))
