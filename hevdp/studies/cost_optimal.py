@@ -129,11 +129,12 @@ def run_cost_optimal(ls: LoadedScenario, out: Path, only, progress, warn=print, 
     sc = ls.scenario
     cases, summary, failures = run_sweep(ls, COST_CASES, out, only, jobs, progress, warn)
 
-    costs = {}   # the life-cycle costs, from files() for plots() (the tail runs them in this order)
+    lc = None   # the life-cycle costs: files() computes them, plots() draws them (the tail's order)
 
     def files() -> dict[str, str]:   # the life-cycle costs and every table of 6.4 (the optimum over the sizes)
+        nonlocal lc
         from . import cost_tables
-        lc = costs["lc"] = life_cycle(summary, sc.study.costs)
+        lc = life_cycle(summary, sc.study.costs)
         write_parquet(lc, out / "life_cycle.parquet", ls.to_yaml())
         cost_tables.write_all(summary, lc, sc.study.costs, out)
         write_answer(lc, sc.study.costs, out / "answer.md")
@@ -142,7 +143,7 @@ def run_cost_optimal(ls: LoadedScenario, out: Path, only, progress, warn=print, 
     def plots() -> None:   # Figs. 6.20-6.23, one set per cycle
         from ..plots import costs as cplots
         for cyc in summary["cycle"].unique():
-            cplots.figures(summary, costs["lc"], sc.study.costs, cyc, out / "plots")
+            cplots.figures(summary, lc, sc.study.costs, cyc, out / "plots")
 
     return finish(ls, out, cases, summary, failures, files=files, plots=plots, needs_every_case=True)
 
