@@ -47,10 +47,11 @@ def hevdp(*args, cwd=ROOT, env=None, timeout=600, process=False) -> subprocess.C
     is given, ``process`` asks for one (what reaches a terminal) or ``HEVDP_TEST_CLI=process``.
     ``timeout`` applies to a process; a command that hangs in this process ends with the test
     at the suite's timeout (pytest-timeout, pyproject.toml)."""
-    argv = [sys.executable, "-m", "hevdp.cli", *map(str, args)]
+    args = [str(a) for a in args]
+    argv = [sys.executable, "-m", "hevdp.cli", *args]
     if process or env is not None or _as_process():
         return subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
-    rc, stdout, stderr = _in_process([str(a) for a in args], Path(cwd))
+    rc, stdout, stderr = _in_process(args, Path(cwd))
     return subprocess.CompletedProcess(argv, rc, stdout, stderr)
 
 

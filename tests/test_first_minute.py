@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 
 from conftest import braunschweig_head
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("numba", "pandas", "pyarrow", "matplotlib", "pydantic")
@@ -84,9 +85,8 @@ def test_validate_loads_neither_the_engine_nor_pandas():
 def test_cold_cache_says_it_compiles_and_keeps_it_out_of_runtime(tmp_path):
     csv = braunschweig_head(60, tmp_path)
     env = dict(os.environ, HEVDP_CACHE_DIR=str(tmp_path / "kernels"))
-    r = subprocess.run([sys.executable, "-m", "hevdp.cli", "run", "reference", "--set", f"cycle.name={csv}",
-                        *COARSE, "--out", str(tmp_path / "out"), "--no-plots"],
-                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1800)
+    r = hevdp("run", "reference", "--set", f"cycle.name={csv}", *COARSE, "--out", str(tmp_path / "out"), "--no-plots",
+              cwd=tmp_path, env=env, timeout=1800)   # env: a process, the cache folder read at import
     assert r.returncode == 0, r.stderr[-2000:]
     assert "compiling kernels (one-off): " in r.stderr and "cached for later runs" in r.stderr
     row = pd.read_parquet(tmp_path / "out" / "summary.parquet").iloc[0]

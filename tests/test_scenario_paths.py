@@ -3,20 +3,14 @@ cycle file as ``vehicle.base`` does), and ``validate`` checks that the cycles ex
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import yaml
 
 from conftest import braunschweig_head
+from cli_harness import hevdp
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def hevdp(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "hevdp.cli", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=600)
 
 
 def test_relative_cycle_path_validates_and_runs_the_same_from_anywhere(tmp_path):
