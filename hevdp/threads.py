@@ -20,9 +20,15 @@ cores the *other* processes of the machine want, as the larger of two measures:
 * how many of their threads are runnable (``procs_running`` of ``/proc/stat`` minus this
   process's running threads, the smaller of this call's and the last call's count), which sees a
   competitor that our spinning threads starve.
-  A niced process counts like any other: beside a ``nice -n 19`` test run the default two
-  spinning threads took 61 s for the 4.3 s reference, since each of its short time slices
-  stops one thread while the other spins.
+  A niced process of another session counts like any other: the scheduler shares the CPU
+  between sessions first (autogroups, ``kernel.sched_autogroup_enabled``) and applies nice only
+  within one, so beside a ``nice -n 19`` process of another session two spinning threads took
+  145-209 s for a 3.4 s IDP, each of its time slices stopping one thread while the other spins.
+  Processes of this process's own session that run at a higher nice than it (``peers``: the
+  report's background warm-up, ``hevdp.report.warm``, and its compile children) get only what
+  this process leaves idle, so their CPU time and runnable threads are left out: beside one
+  the two threads took 3.4-3.6 s, as on an idle machine, where counting it cost a thread
+  (5.1 s).
 
 and gives the kernels the cores left over:
 
@@ -51,7 +57,9 @@ from .limits import available_cores
 
 MARGIN = 0.3      # cores: another process must take more than 0.3 cores to cost us a thread
 WINDOW_S = 0.2    # shortest interval a CPU share is measured over (/proc/stat counts 10 ms ticks)
+PEERS_S = 1.0     # how often the session's niced processes are looked for (a scan of /proc: 1 ms)
 STAT = "/proc/stat"
+PROC = "/proc"
 
 _BUDGET: ContextVar[int | None] = ContextVar("hevdp_thread_budget", default=None)
 _LOCAL = threading.local()   # per calling thread: the last /proc/stat sample and the choice
@@ -84,23 +92,32 @@ def limit(n: int | None):
         _BUDGET.reset(token)
 
 
-def _own_running() -> int:
-    """Threads of this process in state R (running or runnable) now."""
-    n = 0
+def _fields(path: str) -> list[bytes] | None:
+    """The fields of a ``/proc/.../stat`` file after the command name (state first), or None."""
     try:
-        tasks = os.listdir("/proc/self/task")
+        with open(path, "rb") as f:
+            text = f.read()
     except OSError:
-        return 1
-    for tid in tasks:
-        try:
-            with open(f"/proc/self/task/{tid}/stat", "rb") as f:
-                text = f.read()
-        except OSError:
-            continue
-        # "pid (comm) S ...": the state follows the last ')' (comm may hold spaces or parens)
-        if text[text.rfind(b")") + 2:text.rfind(b")") + 3] == b"R":
-            n += 1
-    return max(n, 1)
+        return None
+    return text[text.rfind(b")") + 2:].split()   # comm may hold spaces or parens
+
+
+def _running_threads(pid: str) -> int:
+    """Threads of process ``pid`` (a number, or "self") in state R (running or runnable) now."""
+    try:
+        tids = os.listdir(f"{PROC}/{pid}/task")
+    except OSError:
+        return 0
+    n = 0
+    for tid in tids:
+        f = _fields(f"{PROC}/{pid}/task/{tid}/stat")
+        n += 1 if f and f[0] == b"R" else 0
+    return n
+
+
+def _own_running() -> int:
+    """Threads of this process in state R (running or runnable) now (at least this one)."""
+    return max(_running_threads("self"), 1)
 
 
 def _stat() -> tuple[float, int] | None:
@@ -123,25 +140,79 @@ def _stat() -> tuple[float, int] | None:
     return (user + nice + system + irq + softirq + steal) / tick, running
 
 
-def _sample() -> tuple[float, float, float, float] | None:
-    """(wall s, busy CPU s of the machine, own CPU s, other processes' runnable threads now).
-    The runnable count is the smaller of two readings: a thread of ours that changes state
-    between reading the machine's count and our own must not look like a competitor."""
+def peers() -> list[int]:
+    """Processes of this process's session (not this one) running at a higher nice than it:
+    under the scheduler's autogroups (one per session) and without them alike, they get only
+    the CPU this process leaves idle. From ``/proc/<pid>/stat`` (session, nice)."""
+    try:
+        own, sid, nice = os.getpid(), os.getsid(0), os.getpriority(os.PRIO_PROCESS, 0)
+        pids = [int(p) for p in os.listdir(PROC) if p.isdigit()]
+    except (OSError, AttributeError):
+        return []
+    out = []
+    for pid in pids:
+        f = _fields(f"{PROC}/{pid}/stat")
+        try:
+            if pid != own and f is not None and int(f[3]) == sid and int(f[16]) > nice:
+                out.append(pid)
+        except (IndexError, ValueError):
+            continue
+    return out
+
+
+def _peer_load(pids: list[int]) -> tuple[dict[int, float], int]:
+    """({pid: CPU s so far}, runnable threads now) of the processes ``pids`` (gone ones left out)."""
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    cpu: dict[int, float] = {}
+    running = 0
+    for pid in pids:
+        f = _fields(f"{PROC}/{pid}/stat")
+        if f is None:
+            continue
+        try:
+            cpu[pid] = (int(f[11]) + int(f[12])) / tick   # utime + stime of all its threads
+        except (IndexError, ValueError):
+            continue
+        running += _running_threads(str(pid))
+    return cpu, running
+
+
+def _session_peers() -> list[int]:
+    """``peers()``, looked for again at most every PEERS_S (per calling thread)."""
+    now = time.monotonic()
+    at = getattr(_LOCAL, "peers_at", None)
+    if at is None or now - at >= PEERS_S:
+        _LOCAL.peers = peers()
+        _LOCAL.peers_at = now
+    return _LOCAL.peers
+
+
+def _sample() -> tuple[float, float, float, float, dict[int, float]] | None:
+    """(wall s, busy CPU s of the machine, own CPU s, other processes' runnable threads now,
+    {peer pid: its CPU s so far}). The runnable count is the smaller of two readings (a thread
+    of ours that changes state between reading the machine's count and our own must not look
+    like a competitor) and leaves the session's niced processes (``peers``) out."""
     first = _stat()
     if first is None:
         return None
     busy, running = first
+    peer_cpu, peer_running = _peer_load(_session_peers())
     others = running - _own_running()
     again = _stat()
     if again is not None:
         others = min(others, again[1] - _own_running())
-    return time.monotonic(), busy, time.process_time(), float(max(0, others)) if running else 0.0
+    others -= peer_running
+    return (time.monotonic(), busy, time.process_time(), float(max(0, others)) if running else 0.0,
+            peer_cpu)
 
 
 def cpu_share(prev, now) -> float:
-    """Cores the other processes kept busy between two samples (per second of wall time)."""
+    """Cores the other processes kept busy between two samples (per second of wall time),
+    without the session's niced processes: the CPU time of those seen in both samples."""
     wall = now[0] - prev[0]
-    return max(0.0, (now[1] - prev[1] - (now[2] - prev[2])) / wall) if wall > 0 else 0.0
+    old, new = (prev[4], now[4]) if len(prev) > 4 and len(now) > 4 else ({}, {})
+    peers_cpu = sum(new[p] - old[p] for p in new.keys() & old.keys())
+    return max(0.0, (now[1] - prev[1] - (now[2] - prev[2]) - peers_cpu) / wall) if wall > 0 else 0.0
 
 
 def choose(cores: int, others: float, cap: int) -> int:

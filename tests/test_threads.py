@@ -26,10 +26,45 @@ def test_choose_gives_the_cores_left_over():
 
 
 def test_cpu_share_excludes_own_time():
-    prev = (0.0, 10.0, 1.0, 0.0)
-    assert threads.cpu_share(prev, (2.0, 13.0, 2.0, 0.0)) == pytest.approx(1.0)   # 3 CPU-s busy, 1 ours, in 2 s
-    assert threads.cpu_share(prev, (1.0, 10.0, 1.5, 0.0)) == 0.0                  # tick rounding
+    prev = (0.0, 10.0, 1.0, 0.0, {})
+    assert threads.cpu_share(prev, (2.0, 13.0, 2.0, 0.0, {})) == pytest.approx(1.0)   # 3 CPU-s busy, 1 ours, in 2 s
+    assert threads.cpu_share(prev, (1.0, 10.0, 1.5, 0.0, {})) == 0.0                  # tick rounding
     assert threads.cpu_share(prev, prev) == 0.0
+
+
+def test_cpu_share_leaves_the_sessions_niced_processes_out():
+    """A niced process of this session (pid 7) took 1 of the 3 busy CPU-s: 0.5 cores left for
+    the others; one seen in one sample only (pid 8, new or gone) still counts."""
+    prev = (0.0, 10.0, 1.0, 0.0, {7: 5.0, 9: 1.0})
+    assert threads.cpu_share(prev, (2.0, 13.0, 2.0, 0.0, {7: 6.0, 8: 0.5})) == pytest.approx(0.5)
+
+
+def _spin(nice: int, new_session: bool) -> subprocess.Popen:
+    code = f"import os\nos.nice({nice})\nwhile True:\n    pass"
+    return subprocess.Popen([sys.executable, "-c", code], start_new_session=new_session)
+
+
+def test_peers_are_this_sessions_processes_at_a_higher_nice():
+    """``peers()``: a process of this session at nice 19 (the report's warm-up); not one at
+    this process's own nice, and not one at nice 19 in a session of its own (the scheduler
+    shares the CPU between sessions before it applies nice)."""
+    if not threads._sample() or threads.os.getpriority(threads.os.PRIO_PROCESS, 0) >= 19:
+        pytest.skip("no /proc, or this process runs at nice 19 itself")
+    procs = {"peer": _spin(19, False), "same nice": _spin(0, False), "other session": _spin(19, True)}
+    try:
+        time.sleep(0.3)    # each has set its nice
+        found = threads.peers()
+        assert procs["peer"].pid in found
+        assert procs["same nice"].pid not in found and procs["other session"].pid not in found
+        cpu, _ = threads._peer_load([procs["peer"].pid, procs["same nice"].pid])
+        assert set(cpu) == {procs["peer"].pid, procs["same nice"].pid} and min(cpu.values()) >= 0.0
+        threads.reset()
+        assert procs["peer"].pid in threads._sample()[4]
+    finally:
+        for p in procs.values():
+            p.kill()
+            p.wait()
+        threads.reset()
 
 
 def _fake_stat(path, busy_ticks, running=1, nice_ticks=0):
@@ -45,6 +80,7 @@ def test_adapt_drops_a_thread_while_others_are_busy_and_takes_it_back(tmp_path, 
     monkeypatch.setattr(threads.time, "monotonic", lambda: clock["wall"])
     monkeypatch.setattr(threads.time, "process_time", lambda: clock["cpu"])
     monkeypatch.setattr(threads, "_own_running", lambda: 1)
+    monkeypatch.setattr(threads, "peers", lambda: [])    # the session's niced processes aside
     tick = threads.os.sysconf("SC_CLK_TCK")
     old = numba.get_num_threads()
     threads.reset()
@@ -62,7 +98,7 @@ def test_adapt_drops_a_thread_while_others_are_busy_and_takes_it_back(tmp_path, 
             clock.update(wall=102.0, cpu=2.0)
             _fake_stat(stat, 3 * tick)
             assert threads.adapt() == 2
-            # a niced process counts like any other: its short slices stall our barriers
+            # a niced process of another session counts like any other: its slices stall our barriers
             clock.update(wall=103.0, cpu=3.0)
             _fake_stat(stat, 4 * tick, nice_ticks=tick)
             assert threads.adapt() == 1

@@ -8,10 +8,11 @@ run in one process, partly serial). ``WarmUp`` starts one process at the lowest 
 (``plan``: each entry's ``warm`` settings, else its ``quick`` ones, on the quick cycles, one
 process) only for what they leave behind in the kernel cache; their results are thrown away.
 A kernel the report reaches while this process compiles it is waited for at the kernel's lock,
-then loaded, as from any other process. The report's kernels see this process as a competitor
-(``hevdp.threads``) and run on one thread while it runs: the study it overlaps takes longer, the
-later ones compile nothing (net figures: ``docs/studies.md``). The scratch folder is removed and
-the process stopped when the report ends, however it ends.
+then loaded, as from any other process. It runs in the report's session at a higher nice, so
+the report's kernels leave it out of their count of competitors (``hevdp.threads.peers``) and
+keep their threads: it gets the CPU they leave idle, and the later studies compile nothing
+(figures: ``docs/studies.md``). The scratch folder is removed and the process stopped when the
+report ends, however it ends.
 """
 
 from __future__ import annotations
