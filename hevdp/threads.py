@@ -60,6 +60,7 @@ WINDOW_S = 0.2    # shortest interval a CPU share is measured over (/proc/stat c
 PEERS_S = 1.0     # how often the session's niced processes are looked for (a scan of /proc: 1 ms)
 STAT = "/proc/stat"
 PROC = "/proc"
+TICK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100   # /proc's CPU times: ticks
 
 _BUDGET: ContextVar[int | None] = ContextVar("hevdp_thread_budget", default=None)
 _LOCAL = threading.local()   # per calling thread: the last /proc/stat sample and the choice
@@ -136,8 +137,7 @@ def _stat() -> tuple[float, int] | None:
         running = next((int(ln.split()[1]) for ln in lines if ln.startswith(b"procs_running ")), 0)
     except (ValueError, IndexError):
         return None
-    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
-    return (user + nice + system + irq + softirq + steal) / tick, running
+    return (user + nice + system + irq + softirq + steal) / TICK, running
 
 
 def peers() -> list[int]:
@@ -162,7 +162,6 @@ def peers() -> list[int]:
 
 def _peer_load(pids: list[int]) -> tuple[dict[int, float], int]:
     """({pid: CPU s so far}, runnable threads now) of the processes ``pids`` (gone ones left out)."""
-    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
     cpu: dict[int, float] = {}
     running = 0
     for pid in pids:
@@ -170,7 +169,7 @@ def _peer_load(pids: list[int]) -> tuple[dict[int, float], int]:
         if f is None:
             continue
         try:
-            cpu[pid] = (int(f[11]) + int(f[12])) / tick   # utime + stime of all its threads
+            cpu[pid] = (int(f[11]) + int(f[12])) / TICK   # utime + stime of all its threads
         except (IndexError, ValueError):
             continue
         running += _running_threads(str(pid))
@@ -210,8 +209,7 @@ def cpu_share(prev, now) -> float:
     """Cores the other processes kept busy between two samples (per second of wall time),
     without the session's niced processes: the CPU time of those seen in both samples."""
     wall = now[0] - prev[0]
-    old, new = (prev[4], now[4]) if len(prev) > 4 and len(now) > 4 else ({}, {})
-    peers_cpu = sum(new[p] - old[p] for p in new.keys() & old.keys())
+    peers_cpu = sum(now[4][p] - prev[4][p] for p in now[4].keys() & prev[4].keys())
     return max(0.0, (now[1] - prev[1] - (now[2] - prev[2]) - peers_cpu) / wall) if wall > 0 else 0.0
 
 

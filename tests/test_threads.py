@@ -217,10 +217,10 @@ def test_thread_count_changing_between_blocks_changes_no_bit(monkeypatch):
             chosen.append(1 + len(chosen) % 2)
             return chosen[-1]
         monkeypatch.setattr(threads, "choose", alternate)
-        monkeypatch.setattr(threads, "_sample", lambda: (0.0, 0.0, 0.0, 0.0))
+        monkeypatch.setattr(threads, "_sample", lambda: (0.0, 0.0, 0.0, 0.0, {}))
         threads.reset()
         numba.set_num_threads(2)
-        threads._LOCAL.sample = (-1.0, 0.0, 0.0, 0.0)
+        threads._LOCAL.sample = (-1.0, 0.0, 0.0, 0.0, {})
         alt = solve(p, grids)
     finally:
         threads.reset()
@@ -268,7 +268,7 @@ def test_a_solve_leaves_the_callers_thread_count(monkeypatch):
     old = numba.get_num_threads()
     numba.set_num_threads(2)
     threads.reset()
-    threads._LOCAL.sample = (-1.0, 0.0, 0.0, 0.0)
+    threads._LOCAL.sample = (-1.0, 0.0, 0.0, 0.0, {})
     try:
         solve(p, StageGrids.full(0.0, 1.0, 0.01, 20))
         assert len(seen) > 1 and seen[-1] == 1      # the blocks ran on one thread
