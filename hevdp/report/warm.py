@@ -10,9 +10,9 @@ process) only for what they leave behind in the kernel cache; their results are 
 A kernel the report reaches while this process compiles it is waited for at the kernel's lock,
 then loaded, as from any other process. It runs in the report's session at a higher nice, so
 the report's kernels leave it out of their count of competitors (``hevdp.threads.peers``) and
-keep their threads: it gets the CPU they leave idle, and the later studies compile nothing
-(figures: ``docs/studies.md``). The scratch folder is removed and the process stopped when the
-report ends, however it ends.
+keep their threads: it gets the CPU they leave idle, and the later studies load what it has
+compiled by then (figures: ``docs/studies.md``). The scratch folder is removed and the process
+stopped when the report ends, however it ends.
 """
 
 from __future__ import annotations
