@@ -3,8 +3,6 @@ a fuel cell's fuel named a diesel equivalent."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pandas as pd
 
 from hevdp.cli import print_results

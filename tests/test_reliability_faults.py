@@ -10,7 +10,6 @@ import time
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from hevdp.config.loader import load_scenario
