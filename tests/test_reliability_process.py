@@ -330,6 +330,41 @@ def test_an_interrupted_pool_has_no_worker_left_when_the_summary_is_rebuilt():
         pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _write_slowly(folder: str) -> int:
+    """A worker caught writing: its temporary file exists and is never renamed into place."""
+    from hevdp.io.parquet import temporary_path
+    temporary_path(Path(folder) / "part.parquet", os.getpid()).write_bytes(b"PAR1 half")
+    time.sleep(60)
+    return os.getpid()
+
+
+def test_an_interrupted_pool_leaves_no_temporary_file(tmp_path):
+    """A worker killed by the parent while writing a case's file left its temporary file in the
+    output folder; ``_stop_pool`` removes what the workers it killed left, and only that."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from hevdp.io.parquet import temporary_path
+    from hevdp.runner.sweep import _stop_pool
+
+    case = tmp_path / "cases" / "case=abc"
+    case.mkdir(parents=True)
+    other = temporary_path(case / "part.parquet", 1)   # not a worker of this pool: stays
+    other.write_bytes(b"")
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+    pool.submit(_write_slowly, str(case))
+    procs = list(pool._processes.values())
+    try:
+        left = lambda: [p for p in case.iterdir() if p != other]
+        assert _wait_for(left, 30)
+        _stop_pool(pool, tmp_path)
+        assert not left() and other.exists()
+    finally:
+        for p in procs:
+            p.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
 # --- 7. size limits before work ----------------------------------------------------------
 
 def test_state_grid_too_fine_refused_before_allocation(tmp_path):

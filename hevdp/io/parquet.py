@@ -137,6 +137,20 @@ def content_digest(table: pa.Table) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
+def temporary_path(path: Path, pid: int) -> Path:
+    """The temporary file process ``pid`` writes ``path`` through (renamed into place whole)."""
+    return path.with_name(f".{path.name}.tmp{pid}")
+
+
+def remove_temporaries(folders: "list[Path]", pids: "list[int]") -> None:
+    """Remove what killed processes ``pids`` left half-written in ``folders``: a process killed
+    with SIGKILL while writing cannot remove its own temporary file."""
+    for folder in folders:
+        for pid in pids:
+            for tmp in Path(folder).glob(temporary_path(Path("*"), pid).name):
+                tmp.unlink(missing_ok=True)
+
+
 def write_parquet(df: pd.DataFrame, path: Path, scenario_yaml: str, extra: dict | None = None,
                   digest: bool = False) -> Path:
     """``df`` written atomically with hevdp's metadata and page checksums; ``digest``: with the
@@ -155,7 +169,7 @@ def write_parquet(df: pd.DataFrame, path: Path, scenario_yaml: str, extra: dict 
     if extra:
         meta[META_EXTRA] = json.dumps(extra, default=float).encode()
     table = table.replace_schema_metadata(meta)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp = temporary_path(path, os.getpid())
     try:
         pq.write_table(table, tmp, write_page_checksum=True)
         os.replace(tmp, path)

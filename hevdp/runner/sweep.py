@@ -39,7 +39,7 @@ from ..config.loader import LoadedScenario
 from ..cycles import resolve_cycles
 from ..errors import EnvironmentFailure, InfeasibleError, InputError, Interrupted
 from ..io.outdir import FolderGuard
-from ..io.parquet import write_parquet
+from ..io.parquet import remove_temporaries, write_parquet
 from ..vehicles.case import pass_progress
 from ..workers import without_main_script
 from . import status as sweep_status
@@ -203,9 +203,10 @@ def _worker_init(parent_pid: int) -> None:
     _die_with_parent(parent_pid)
 
 
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Kill the workers at once (a running case is lost, but every file a case writes is
-    atomic, so nothing half-written remains), return once they are gone and release the pool
+def _stop_pool(pool: ProcessPoolExecutor, out: "Path | None" = None) -> None:
+    """Kill the workers at once (a running case is lost), return once they are gone, remove
+    the temporary file a worker killed while writing leaves in ``out`` (every file a case
+    writes is renamed into place whole, so nothing half-written remains) and release the pool
     without waiting for its queues. A kill is not instant: a worker in the middle of renaming
     its case's row into place finishes that rename, and if it landed after the summary was
     rebuilt from the rows on disk, the two would disagree."""
@@ -220,6 +221,8 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
             proc.join(timeout=5.0)   # SIGKILL: milliseconds
         except (OSError, ValueError):  # closed
             pass
+    if out is not None:
+        remove_temporaries([Path(out) / "rows", *Path(out).glob("cases/case=*")], [p.pid for p in procs])
     pool.shutdown(wait=False, cancel_futures=True)
 
 
@@ -308,7 +311,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
                         for cid, _, err in f.result():
                             finished(cid, err)
             except BaseException:
-                _stop_pool(pool)
+                _stop_pool(pool, out)
                 raise
             pool.shutdown(wait=True)
         guard.check(done, len(cases))
