@@ -53,6 +53,27 @@ def test_reference_figures_in_every_format(tmp_path, formats):
     assert style.RC["font.size"] >= 7
 
 
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, OSError])
+def test_a_save_cut_short_leaves_no_temporary_file(tmp_path, formats, exc):
+    """Ctrl-C or a full disk while a format is written: the error goes on, and neither a
+    half-written temporary file nor that format's file stays; the formats done before stay."""
+    from hevdp.plots.common import save
+    fig, ax = style.subplots()
+    ax.plot([0, 1], [0, 1])
+    real = fig.savefig
+
+    def cut(fname, *a, format=None, **k):
+        if format == "pdf":
+            Path(fname).write_bytes(b"%PDF-1.4 half")
+            raise exc("cut")
+        return real(fname, *a, format=format, **k)
+
+    fig.savefig = cut
+    with pytest.raises(exc):
+        save(fig, tmp_path / "x.png")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.png"]
+
+
 def test_model_figures(tmp_path):
     from hevdp.config.loader import load_vehicle
     from hevdp.plots.models import plot_all

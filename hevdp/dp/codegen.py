@@ -110,9 +110,9 @@ def _write_private(path: Path, text: str) -> None:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
         os.replace(tmp, path)  # atomic: parallel workers never import a half-written file
-    except OSError as exc:   # a full disk: no temporary file stays, and the message names the file
+    except BaseException as exc:   # a full disk or Ctrl-C: no temporary file stays, the message names the file
         tmp.unlink(missing_ok=True)
-        if not exc.filename:
+        if isinstance(exc, OSError) and not exc.filename:
             exc.filename = str(path)
         raise
 

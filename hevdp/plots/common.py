@@ -16,6 +16,10 @@ def save(fig, path: Path) -> Path:
         for fmt in style.formats():
             dest = path.with_suffix(f".{fmt}")
             tmp = dest.with_name(f".{dest.stem}.tmp{os.getpid()}.{fmt}")
-            fig.savefig(tmp, format=fmt, dpi=style.DPI)
-            os.replace(tmp, dest)
+            try:
+                fig.savefig(tmp, format=fmt, dpi=style.DPI)
+                os.replace(tmp, dest)
+            except BaseException:   # a full disk or Ctrl-C: no half-written temporary file stays
+                tmp.unlink(missing_ok=True)
+                raise
     return path
