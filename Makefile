@@ -7,11 +7,12 @@ HEVDP  := $(BIN)/hevdp
 # Extra cycle folders (cycles/PROVENANCE.md); the shared data set's copies if present.
 export HEVDP_CYCLE_PATH ?= $(shell [ -d ../shared/cycles ] && cd ../shared/cycles && pwd)
 
-.PHONY: run test bench setup reproduce reproduce-quick models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop causal realtime architectures cycle-library clean help
+.PHONY: run test bench bench-dpm setup reproduce reproduce-quick models table-6.2 convergence periodic cost cost-tables sizing sizing-motors sizing-supercap thermal start-stop causal realtime architectures cycle-library clean help
 
 help:
 	@echo "make test       set up .venv and run the test suite"
 	@echo "make bench      speed and memory benchmarks -> BENCHMARKS.md figures"
+	@echo "make bench-dpm DPM=DIR  hevdp against DPM (its dpm.m in DIR) in GNU Octave, same problem"
 	@echo "make models     component figures -> results/models/"
 	@echo "make table-6.2  the four DP configurations of Table 6.2 -> results/tables/table_6_2.md (long)"
 	@$(PYTHON) hevdp/config/studies.py
@@ -55,6 +56,10 @@ reproduce-quick: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
+
+# DPM is not shipped (benchmarks/README.md): DPM= names the folder holding its dpm.m
+bench-dpm: $(STAMP)
+	$(BIN)/python benchmarks/dpm_compare.py $(if $(DPM),--dpm "$(DPM)")
 
 models: $(STAMP)
 	$(HEVDP) plot models
