@@ -6,6 +6,7 @@ Robust on a busy machine, unlike an A/B of wall times.
     .venv/bin/python benchmarks/block_overhead.py
 """
 import time, sys
+import numba
 import numpy as np
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1] / "tests"))
 from conftest import cycle_file
@@ -42,6 +43,6 @@ best = 1e9
 for rep in range(5):
     t = time.perf_counter()
     for _ in range(200):
-        k.backward(model, P, T, grid, (J, BL, BH), core.BISECT_ITERS, JR, 5, 5)
+        k.backward(model, P, T, grid, (J, BL, BH), core.BISECT_ITERS, JR, 5, 5, numba.get_num_threads())
     best = min(best, (time.perf_counter() - t) / 200)
 print(f"pass {tp:.2f} s wall, {nblocks} blocks; one empty call {best*1e6:.1f} us; overhead {nblocks*best/tp*100:.4f} % of the pass")

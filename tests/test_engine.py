@@ -277,6 +277,33 @@ def test_kernel_matches_serial_reference(seed, terminal):
     assert sol.cost_to_go_x0 == pytest.approx(J[0, m] + (pos - m) * (J[0, m + 1] - J[0, m]), rel=1e-9, abs=1e-9)
 
 
+def test_stage_tasks_leave_the_cost_to_go_bit_for_bit(short_problem):
+    """The stage kernel splits the nodes that lead into the next stage's band into tasks for
+    the kernel's threads (``_node_span``, ``_node_blocks``): on the full grid over [0, 1],
+    where the band covers part of it near the final band, any task count gives the same
+    cost-to-go, bands and transitions to the bit, the nodes outside the span +inf."""
+    from hevdp.dp import core, onestate
+
+    grids = StageGrids.full(0.0, 1.0, 1e-3, short_problem.n_stages)
+    k, (model, P, T) = core.prepared(short_problem, grids)
+    JR = core.window_control_range(short_problem, grids)
+    N = short_problem.n_stages
+    runs = []
+    for tasks in (1, 2, 3, 8):
+        Jext = np.full((N + 1, grids.n + 1), np.inf)
+        BL, BH = np.full(N + 1, np.nan), np.full(N + 1, np.nan)
+        Jext[N], BL[N], BH[N] = onestate.terminal_cost(short_problem, grids)
+        tr, bad = k.backward(model, P, T, grids.kernel_grid(), (Jext, BL, BH), core.BISECT_ITERS, JR, 0, N, tasks)
+        runs.append((Jext, BL, BH, tr, bad))
+    Jext0, BL0, BH0, tr0, bad0 = runs[0]
+    assert bad0 == -1
+    finite = np.isfinite(Jext0[:N, :grids.n]).sum(axis=1)
+    assert finite.max() < 0.5 * grids.n and finite.max() > 256   # part of the grid, more than one block of nodes
+    for Jext, BL, BH, tr, bad in runs[1:]:
+        assert np.array_equal(Jext, Jext0) and np.array_equal(BL, BL0, equal_nan=True)
+        assert np.array_equal(BH, BH0, equal_nan=True) and (tr, bad) == (tr0, bad0)
+
+
 # --------------------------------------------------------------------------- infeasibility
 def test_infeasible_stage_raises_with_stage_number():
     """Stage 3 admits no control at all (u <= -10 with controls >= -2)."""

@@ -21,6 +21,7 @@ from functools import partial
 from dataclasses import dataclass, field, fields, replace
 from typing import Callable, ClassVar
 
+import numba
 import numpy as np
 
 from ..errors import InfeasibleError
@@ -85,7 +86,8 @@ def backward_pass(problem: OneStateProblem, grids: StageGrids, ready: tuple | No
         return Jext, BL, BH, 0, bad
     grid = grids.kernel_grid()
     store = (Jext, BL, BH)
-    transitions, bad = backward_in_blocks(N, lambda lo, hi: k.backward(model, P, T, grid, store, BISECT_ITERS, JR, lo, hi))
+    transitions, bad = backward_in_blocks(N, lambda lo, hi: k.backward(model, P, T, grid, store, BISECT_ITERS, JR, lo,
+                                                                       hi, numba.get_num_threads()))
     return Jext, BL, BH, int(transitions), int(bad)
 
 
@@ -214,7 +216,8 @@ def solve_family(problems, grids: StageGrids) -> list[Solution] | None:
         return None
     grid = grids.kernel_grid()
     transitions, apart, bad = backward_in_blocks(
-        N, lambda lo, hi: k.backward_family(model, P, T, Q, grid, (Jext, BL, BH), BISECT_ITERS, JR, lo, hi))
+        N, lambda lo, hi: k.backward_family(model, P, T, Q, grid, (Jext, BL, BH), BISECT_ITERS, JR, lo, hi,
+                                            numba.get_num_threads()))
     if apart or bad >= 0:
         return None
     shared = (time.perf_counter() - t0) / V

@@ -96,19 +96,59 @@ def _scan_shift(k, x, y, ctx, first):
 ENGINE_SCAN = _scan_shift
 
 
+@njit(cache=True)
+def _node_span(k, S, ja, jb, g0k, d, n, bl, bh):
+    """The nodes lo..hi of stage k outside which no control ja..jb leads into the next
+    stage's band [bl, bh]: the union of ``_band_nodes``' ranges (the same expressions at the
+    largest and the smallest increment, widened by a node each way). (0, -1): none."""
+    if jb < ja:
+        return 0, -1
+    smin = INF
+    smax = -INF
+    for j in range(ja, jb + 1):
+        smin = min(smin, S[k, j])
+        smax = max(smax, S[k, j])
+    lo = max(np.ceil((bl - g0k - smax) / d - EPS_INDEX) - 1.0, 0.0)
+    hi = min(np.floor((bh - g0k - smin) / d + EPS_INDEX) + 1.0, n - 1.0)
+    if not lo <= hi:   # also NaN
+        return 0, -1
+    return int(lo), int(hi)
+
+
+@njit(cache=True)
+def _node_blocks(span, block, threads):
+    """(number, size) of the parallel tasks over a span of nodes: blocks of at most ``block``
+    nodes, as many as a multiple of ``threads`` (the kernel's threads: numba's static
+    schedule gives each thread a run of equal tasks), of equal size. Tasks over the nodes
+    that lead into the band, not over the whole grid: where the band covers part of the grid
+    (the first IDP pass over all of [0, 1]), fixed blocks over the grid left one thread with
+    most of a stage. (``numba.get_num_threads`` inside a kernel would keep numba from caching
+    it: the caller passes the count.)"""
+    if span <= 0:
+        return 0, 0
+    nt = max(threads, 1)
+    nb = (span + block - 1) // block
+    nb = ((nb + nt - 1) // nt) * nt
+    return nb, (span + nb - 1) // nb
+
+
 @njit(cache=True, parallel=True)
-def _stage(k, model, P, T, F, stage, nxt, Jk, ja, jb):
-    """One backward stage over all n nodes and controls ja..jb; returns the number of
-    evaluated transitions."""
+def _stage(k, model, P, T, F, stage, nxt, Jk, ja, jb, threads):
+    """One backward stage over all n nodes and controls ja..jb, in tasks for ``threads``
+    threads (``_node_blocks``); returns the number of evaluated transitions."""
     S, U, W, nf = model
     g0k, d, n = stage
     Jn, g0n, bl, bh = nxt
-    nblocks = (n + BLOCK - 1) // BLOCK
-    counts = np.zeros(nblocks, dtype=np.int64)
+    lo, hi = _node_span(k, S, ja, jb, g0k, d, n, bl, bh)
+    nblocks, size = _node_blocks(hi - lo + 1, BLOCK, threads)
+    for i in range(n):   # nodes outside lo..hi: no transition
+        if i < lo or i > hi:
+            Jk[i] = INF
+    counts = np.zeros(max(nblocks, 1), dtype=np.int64)
     w = W[k]
     for b in prange(nblocks):
-        i0 = b * BLOCK
-        i1 = min(n, i0 + BLOCK)
+        i0 = lo + b * size
+        i1 = max(i0, min(hi + 1, i0 + size))
         best = np.full(i1 - i0, INF)
         cnt = 0
         for j in range(ja, jb + 1):
@@ -137,7 +177,7 @@ def _stage(k, model, P, T, F, stage, nxt, Jk, ja, jb):
 
 
 @njit(cache=True)
-def backward(model, P, T, grid, store, bisect_iters, JR, k_lo, k_hi):
+def backward(model, P, T, grid, store, bisect_iters, JR, k_lo, k_hi, threads):
     """Backward recursion over the stages k_hi - 1 down to k_lo (0 <= k_lo < k_hi <= N: the
     Python driver calls it block by block so that an interrupt is seen between blocks);
     JR[k] = (first, last) control index that can be admissible at stage k (a superset the
@@ -146,7 +186,8 @@ def backward(model, P, T, grid, store, bisect_iters, JR, k_lo, k_hi):
     grid = (G0, d, n): G0[k] first grid node of stage k (uniform spacing d, n nodes); store =
     (Jext, BL, BH): Jext[k_hi], BL[k_hi], BH[k_hi] hold the cost-to-go and band of stage k_hi
     on entry (the terminal ones for k_hi = N). Fills Jext[k], BL[k], BH[k] for k_lo <= k < k_hi.
-    Returns (number of evaluated transitions, first infeasible stage or -1)."""
+    ``threads``: the kernel threads (numba's count; it sizes the parallel tasks). Returns
+    (number of evaluated transitions, first infeasible stage or -1)."""
     S, U, W, nf = model
     G0, d, n = grid
     Jext, BL, BH = store
@@ -157,7 +198,7 @@ def backward(model, P, T, grid, store, bisect_iters, JR, k_lo, k_hi):
         g0k = G0[k]
         _features_grid(g0k, d, n, nf, P, T, F)
         nxt = (Jext[k + 1], G0[k + 1], BL[k + 1], BH[k + 1])
-        total += _stage(k, model, P, T, F, (g0k, d, n), nxt, Jk, JR[k, 0], JR[k, 1])
+        total += _stage(k, model, P, T, F, (g0k, d, n), nxt, Jk, JR[k, 0], JR[k, 1], threads)
         ctx = (model, P, T, nxt, d, n, JR[k, 0], JR[k, 1])
         ilo, ihi = _feasible_nodes(Jk, n)
         if ilo < 0:
@@ -194,21 +235,26 @@ def _scan_family(k, x, ctx, Jn, q):
 
 
 @njit(cache=True, parallel=True)
-def _stage_family(k, model, P, T, F, stage, nxt, Q, Jk, ja, jb):
+def _stage_family(k, model, P, T, F, stage, nxt, Q, Jk, ja, jb, threads):
     """``_stage`` for every member of a family at once: per control and block of nodes the
     shared part of the stage cost once (vectorised, the model's table gathers), then per member
     its cost and its cost-to-go (contiguous reads). nxt = (Jn (V, n + 1), g0n, bl, bh); Jk
-    (V, n). Returns the transitions of one member."""
+    (V, n); tasks as in ``_stage``. Returns the transitions of one member."""
     S, U, W, nf = model
     g0k, d, n = stage
     Jn, g0n, bl, bh = nxt
     V = Q.shape[0]
-    nblocks = (n + FAMILY_BLOCK - 1) // FAMILY_BLOCK
-    counts = np.zeros(nblocks, dtype=np.int64)
+    lo, hi = _node_span(k, S, ja, jb, g0k, d, n, bl, bh)
+    nblocks, size = _node_blocks(hi - lo + 1, FAMILY_BLOCK, threads)
+    for i in range(n):   # nodes outside lo..hi: no transition
+        if i < lo or i > hi:
+            for v in range(V):
+                Jk[v, i] = INF
+    counts = np.zeros(max(nblocks, 1), dtype=np.int64)
     w = W[k]
     for b in prange(nblocks):
-        i0 = b * FAMILY_BLOCK
-        i1 = min(n, i0 + FAMILY_BLOCK)
+        i0 = lo + b * size
+        i1 = max(i0, min(hi + 1, i0 + size))
         best = np.full((V, i1 - i0), INF)
         shared = np.empty(i1 - i0)
         cnt = 0
@@ -264,12 +310,12 @@ def _edges_family(k, g0k, d, n, ilo, ihi, Jk, Jext_k, ctx, Jn, Q, iters):
 
 
 @njit(cache=True)
-def backward_family(model, P, T, Q, grid, store, bisect_iters, JR, k_lo, k_hi):
+def backward_family(model, P, T, Q, grid, store, bisect_iters, JR, k_lo, k_hi, threads):
     """``backward`` for a family: problems that differ only in the model's family parameter,
     with values Q[v] (P: the parameters of any member). The shared part of each transition's
     stage cost is evaluated once for all members. A transition's feasibility does not depend
     on the parameter, so neither do the feasible nodes and boundary states (BL, BH): the
-    members share them. store = (Jext (N + 1, V, n + 1), BL, BH).
+    members share them. store = (Jext (N + 1, V, n + 1), BL, BH); ``threads`` as in ``backward``.
 
     Returns (transitions of one member, 1 when the members' feasible sets came apart (a
     numerical corner; the driver then solves them one by one) else 0, first stage that
@@ -286,7 +332,7 @@ def backward_family(model, P, T, Q, grid, store, bisect_iters, JR, k_lo, k_hi):
         _features_grid(g0k, d, n, nf, P, T, F)
         Jn = Jext[k + 1]
         nxt = (Jn, G0[k + 1], BL[k + 1], BH[k + 1])
-        total += _stage_family(k, model, P, T, F, (g0k, d, n), nxt, Q, Jk, JR[k, 0], JR[k, 1])
+        total += _stage_family(k, model, P, T, F, (g0k, d, n), nxt, Q, Jk, JR[k, 0], JR[k, 1], threads)
         ctx = (model, P, T, (Jn[0], G0[k + 1], BL[k + 1], BH[k + 1]), d, n, JR[k, 0], JR[k, 1])
         ilo, ihi = _feasible_nodes(Jk[0], n)
         for v in range(1, V):

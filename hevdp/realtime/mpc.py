@@ -55,6 +55,7 @@ import math
 import time
 from types import SimpleNamespace
 
+import numba
 import numpy as np
 
 from ..causal.case import source_of
@@ -314,7 +315,8 @@ class MpcController:
         store = (self.Jext[:h + 1], self.BL[:h + 1], self.BH[:h + 1])
         for use_band in ((True, False) if end else (False,)):
             if self._terminal(h, nodes, obs, use_band, k):
-                _, bad = self.kern.backward(model, self.P, self.T, grid, store, core.BISECT_ITERS, JR, 0, h)
+                _, bad = self.kern.backward(model, self.P, self.T, grid, store, core.BISECT_ITERS, JR, 0, h,
+                                                numba.get_num_threads())
                 if bad < 0:
                     X, J, _, fail = self.kern.forward(x, (S[:1], self.U, W[:1], self.nf), self.P, self.T,
                                                       (G0[:2], self.d, self.n),
