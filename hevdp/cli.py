@@ -383,6 +383,7 @@ def execute(args: Optional[List[str]] = None, prog_name: Optional[str] = None) -
     process's signal handlers and notices; the test suite calls it to run a command in the
     test's process, without a new interpreter."""
     from . import environment, signals
+    signals.forget_stopped()
     try:
         environment.check_process()   # a deleted working folder, NUMBA_NUM_THREADS=0, ...
         rc = app(args=args, prog_name=prog_name, standalone_mode=False)
@@ -397,6 +398,8 @@ def execute(args: Optional[List[str]] = None, prog_name: Optional[str] = None) -
     except KeyboardInterrupt as exc:
         _exit_interrupted("interrupted; finished outputs are kept", signals.exit_code(getattr(exc, "signum", None)))
     except typer.Abort:
+        if signals.stopped() is not None:
+            _exit_interrupted("", 130)
         return 130
     except typer.Exit as exc:
         return getattr(exc, "exit_code", 0) or 0
@@ -414,9 +417,13 @@ def execute(args: Optional[List[str]] = None, prog_name: Optional[str] = None) -
 def _exit_interrupted(message: str, code: int = 130) -> None:
     """Exit at once (130, 143, 129): every output is written atomically and the workers are
     stopped, so the interpreter's teardown of numba, pandas and matplotlib (1-2 s) is skipped;
-    a further signal meanwhile is ignored."""
-    from .signals import ignore_all
+    a further signal meanwhile is ignored. A run a signal stopped reports its kept cases even
+    when a further signal replaced its ``Interrupted`` on the way here (``signals.stopped``)."""
+    from .signals import ignore_all, stopped
     ignore_all()
+    first = stopped()
+    if first is not None:   # a further signal cut the unwinding of a stopped run: its report
+        message, code = str(first), first.exit_code
     err.print(message, markup=False, highlight=False)
     if "multiprocessing" in sys.modules:   # the stopped pool's semaphores, released (no "leaked" warning)
         from multiprocessing import util

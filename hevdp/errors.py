@@ -55,7 +55,7 @@ class Interrupted(Exception):
     kept (e.g. the studies of a report that are done)."""
 
     def __init__(self, kept: int, total: int | None, signum: int | None = None, context: str = ""):
-        from .signals import last_signal, name
+        from .signals import last_signal, name, note_stopped
         import signal
 
         self.kept, self.total = kept, total
@@ -65,6 +65,7 @@ class Interrupted(Exception):
         msg = f"{head}; {kept} of {total} cases kept" if total is not None else \
             f"{head} before any case started; nothing was written"
         super().__init__(msg + (f"; {context}" if context else ""))
+        note_stopped(self)   # a second signal while this unwinds keeps this report (the command line)
 
     @property
     def exit_code(self) -> int:

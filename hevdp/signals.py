@@ -22,7 +22,7 @@ from typing import Iterator
 HANDLED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 _NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM", signal.SIGHUP: "SIGHUP"}
 
-_state = {"depth": 0, "pending": None, "last": signal.SIGINT}
+_state = {"depth": 0, "pending": None, "last": signal.SIGINT, "stopped": None}
 
 
 class Terminated(KeyboardInterrupt):
@@ -42,6 +42,22 @@ def exit_code(signum: int | None = None) -> int:
 def last_signal() -> int:
     """The last termination signal received (SIGINT when none was)."""
     return _state["last"]
+
+
+def note_stopped(report: BaseException) -> None:
+    """The report of a run a signal stopped (``errors.Interrupted``: the cases kept), kept until
+    the command ends (``stopped``): a further signal while the first one's clean-up unwinds
+    would otherwise replace it with a bare interrupt."""
+    _state["stopped"] = report
+
+
+def stopped() -> BaseException | None:
+    """The last report ``note_stopped`` kept since ``forget_stopped`` (None: none)."""
+    return _state["stopped"]
+
+
+def forget_stopped() -> None:
+    _state["stopped"] = None
 
 
 def name(signum: int) -> str:

@@ -126,3 +126,25 @@ def test_reproduce_interrupted_exit_code(tmp_path):
     assert r.returncode == 130, r.stderr
     assert "interrupted" in r.stderr and "in study reference" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "quick" / "report").exists()
+
+
+def test_a_second_signal_while_the_first_unwinds_keeps_its_report(tmp_path):
+    """A second Ctrl-C that lands while the first one's ``Interrupted`` unwinds (a finally
+    block, the output folder's clean-up) replaced it with a bare interrupt: "interrupted;
+    finished outputs are kept", without the cases kept (seen once in five warm suites in
+    ``test_second_ctrl_c_leaves_a_consistent_summary``). The command line keeps the first
+    report (``signals.stopped``)."""
+    code = ("import signal, sys, hevdp.api, hevdp.cli\n"
+            "from hevdp.errors import Interrupted\n"
+            "def stop(*a, **k):\n"
+            "    try:\n"
+            "        raise Interrupted(2, 6, signal.SIGINT)\n"
+            "    finally:\n"
+            "        raise KeyboardInterrupt   # the second signal\n"
+            "hevdp.api.run = stop\n"
+            f"sys.argv = ['hevdp', 'run', 'configs/reference.yaml', '--out', {str(tmp_path / 'out')!r}, '--quiet']\n"
+            "hevdp.cli.main()\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                       preexec_fn=_default_signals)
+    assert r.returncode == 130, r.stderr
+    assert "interrupted; 2 of 6 cases kept" in r.stderr and "Traceback" not in r.stderr, r.stderr
