@@ -114,15 +114,23 @@ def test_reproduce_stops_on_a_signal(tmp_path, monkeypatch):
     assert not (tmp_path / "quick" / "report").exists()
 
 
+def _cli_with_run(stop: str, argv: list[str]) -> subprocess.CompletedProcess:
+    """``hevdp ARGV`` in a new process whose ``hevdp.api.run`` is the function ``stop`` (its
+    source: ``def stop(*a, **k): ...``; ``signal`` and ``Interrupted`` imported)."""
+    code = ("import signal, sys, hevdp.api, hevdp.cli\n"
+            "from hevdp.errors import Interrupted\n"
+            f"{stop}\n"
+            "hevdp.api.run = stop\n"
+            f"sys.argv = {['hevdp', *argv]!r}\n"
+            "hevdp.cli.main()\n")
+    return subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                          preexec_fn=_default_signals)
+
+
 def test_reproduce_interrupted_exit_code(tmp_path):
     """The command line: exit 130 with the message, no traceback, no report."""
-    code = ("import sys, hevdp.api, hevdp.cli\n"
-            "def stop(*a, **k): raise KeyboardInterrupt\n"
-            "hevdp.api.run = stop\n"
-            f"sys.argv = ['hevdp', 'reproduce', '--quick', '--only', 'reference', '--out', {str(tmp_path)!r}]\n"
-            "hevdp.cli.main()\n")
-    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
-                       preexec_fn=_default_signals)
+    r = _cli_with_run("def stop(*a, **k): raise KeyboardInterrupt",
+                      ["reproduce", "--quick", "--only", "reference", "--out", str(tmp_path)])
     assert r.returncode == 130, r.stderr
     assert "interrupted" in r.stderr and "in study reference" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "quick" / "report").exists()
@@ -134,17 +142,11 @@ def test_a_second_signal_while_the_first_unwinds_keeps_its_report(tmp_path):
     finished outputs are kept", without the cases kept (seen once in five warm suites in
     ``test_second_ctrl_c_leaves_a_consistent_summary``). The command line keeps the first
     report (``signals.stopped``)."""
-    code = ("import signal, sys, hevdp.api, hevdp.cli\n"
-            "from hevdp.errors import Interrupted\n"
-            "def stop(*a, **k):\n"
+    stop = ("def stop(*a, **k):\n"
             "    try:\n"
             "        raise Interrupted(2, 6, signal.SIGINT)\n"
             "    finally:\n"
-            "        raise KeyboardInterrupt   # the second signal\n"
-            "hevdp.api.run = stop\n"
-            f"sys.argv = ['hevdp', 'run', 'configs/reference.yaml', '--out', {str(tmp_path / 'out')!r}, '--quiet']\n"
-            "hevdp.cli.main()\n")
-    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
-                       preexec_fn=_default_signals)
+            "        raise KeyboardInterrupt   # the second signal")
+    r = _cli_with_run(stop, ["run", "configs/reference.yaml", "--out", str(tmp_path / "out"), "--quiet"])
     assert r.returncode == 130, r.stderr
     assert "interrupted; 2 of 6 cases kept" in r.stderr and "Traceback" not in r.stderr, r.stderr
