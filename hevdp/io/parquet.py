@@ -145,9 +145,12 @@ def temporary_path(path: Path, pid: int) -> Path:
 def remove_temporaries(folders: "list[Path]", pids: "list[int]") -> None:
     """Remove what killed processes ``pids`` left half-written in ``folders``: a process killed
     with SIGKILL while writing cannot remove its own temporary file."""
-    for folder in folders:
-        for pid in pids:
-            for tmp in Path(folder).glob(temporary_path(Path("*"), pid).name):
+    ends = tuple(temporary_path(Path("x"), pid).name.removeprefix(".x") for pid in pids)   # ".tmp<pid>"
+    if not ends:
+        return
+    for folder in folders:   # one listing per folder (a sweep has a folder per case)
+        for tmp in Path(folder).glob(".*.tmp*"):
+            if tmp.name.endswith(ends):
                 tmp.unlink(missing_ok=True)
 
 
