@@ -316,7 +316,7 @@ class MpcController:
         for use_band in ((True, False) if end else (False,)):
             if self._terminal(h, nodes, obs, use_band, k):
                 _, bad = self.kern.backward(model, self.P, self.T, grid, store, core.BISECT_ITERS, JR, 0, h,
-                                                numba.get_num_threads())
+                                            numba.get_num_threads())
                 if bad < 0:
                     X, J, _, fail = self.kern.forward(x, (S[:1], self.U, W[:1], self.nf), self.P, self.T,
                                                       (G0[:2], self.d, self.n),
