@@ -80,12 +80,9 @@ def test_the_octave_model_is_hevdps_stage_cost(prob, tmp_path):
     w = np.asarray(prob.exo)[k]
     np.savetxt(tmp_path / "x.txt", x, fmt="%.17g")
     np.savetxt(tmp_path / "u.txt", u, fmt="%.17g")
-    code = (f"addpath('{ROOT / 'benchmarks' / 'dpm'}'); d = '{tmp_path}'; s = load(fullfile(d, 'scalars.txt'));"
-            "par = struct('r', s(1), 'egu_max', s(2), 'fuel_inv_dp', s(3), 'imax_dis', s(4), 'imax_ch', s(5),"
-            " 'umin', s(6), 'uocmax', s(7), 'dt', s(8), 'beta', s(9), 'fuel_zero', s(10), 'surplus', s(11),"
-            " 'capacity_Ah', s(12)); par.ocv = load(fullfile(d, 'ocv.txt')); par.fuel = load(fullfile(d, 'fuel.txt'));"
+    code = (f"addpath('{ROOT / 'benchmarks' / 'dpm'}'); d = '{tmp_path}'; [par, v] = hevdp_problem(d);"
             "x = load(fullfile(d, 'x.txt')); u = load(fullfile(d, 'u.txt'));"
-            f"inp.W{{1}} = {float(w[0])!r}; inp.W{{2}} = {float(w[1])!r}; inp.Ts = s(8);"
+            f"inp.W{{1}} = {float(w[0])!r}; inp.W{{2}} = {float(w[1])!r}; inp.Ts = v.dt;"
             "[inp.X{1}, inp.U{1}] = ndgrid(x, u); [X, C, I] = hevdp_series_bus(inp, par);"
             "inp.X{1} = x(1) * ones(1, numel(u)); inp.U{1} = u'; [X1, C1, I1] = hevdp_series_bus(inp, par);"
             "printf('%.17g ', C{1}(:)); printf('\\n'); printf('%d ', I(:)); printf('\\n'); printf('%.17g ', X{1}(:));"

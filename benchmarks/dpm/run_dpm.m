@@ -3,23 +3,7 @@ function run_dpm(data_dir)
 % benchmarks/dpm_compare.py wrote into data_dir; prints one line of JSON. Call with DPM's
 % folder and this folder on the path.
 warning('off', 'all');   % DPM's source has Latin-1 comments: one warning per call otherwise
-s = load(fullfile(data_dir, 'scalars.txt'));   % name value, one per line, in the order below
-names = {'r', 'egu_max', 'fuel_inv_dp', 'imax_dis', 'imax_ch', 'umin', 'uocmax', 'dt', 'beta', ...
-         'fuel_zero', 'surplus', 'capacity_Ah', 'x_lo', 'x_hi', 'nx', 'u_lo', 'u_hi', 'nu', 'x0', ...
-         'xf_lo', 'xf_hi', 'my_inf'};
-if numel(s) ~= numel(names)
-  error('run_dpm: %d scalars, expected %d', numel(s), numel(names));
-end
-v = struct();
-for i = 1:numel(names)
-  v.(names{i}) = s(i);
-end
-par = struct('r', v.r, 'egu_max', v.egu_max, 'fuel_inv_dp', v.fuel_inv_dp, 'imax_dis', v.imax_dis, ...
-             'imax_ch', v.imax_ch, 'umin', v.umin, 'uocmax', v.uocmax, 'dt', v.dt, 'beta', v.beta, ...
-             'fuel_zero', v.fuel_zero, 'surplus', v.surplus, 'capacity_Ah', v.capacity_Ah);
-par.ocv = load(fullfile(data_dir, 'ocv.txt'));
-par.fuel = load(fullfile(data_dir, 'fuel.txt'));
-W = load(fullfile(data_dir, 'exo.txt'));          % N x 2: P_lo, P_hi
+[par, v, W] = hevdp_problem(data_dir);
 grd.Nx{1} = v.nx;  grd.Xn{1}.lo = v.x_lo;  grd.Xn{1}.hi = v.x_hi;
 grd.Nu{1} = v.nu;  grd.Un{1}.lo = v.u_lo;  grd.Un{1}.hi = v.u_hi;
 grd.X0{1} = v.x0;  grd.XN{1}.lo = v.xf_lo; grd.XN{1}.hi = v.xf_hi;
