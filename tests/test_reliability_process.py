@@ -357,7 +357,7 @@ def test_an_interrupted_pool_leaves_no_temporary_file(tmp_path):
     try:
         left = lambda: [p for p in case.iterdir() if p != other]
         assert _wait_for(left, 30)
-        _stop_pool(pool, tmp_path)
+        _stop_pool(pool, [case])
         assert not left() and other.exists()
     finally:
         for p in procs:

@@ -203,9 +203,9 @@ def _worker_init(parent_pid: int) -> None:
     _die_with_parent(parent_pid)
 
 
-def _stop_pool(pool: ProcessPoolExecutor, out: "Path | None" = None) -> None:
+def _stop_pool(pool: ProcessPoolExecutor, folders: "list[Path]" = ()) -> None:
     """Kill the workers at once (a running case is lost), return once they are gone, remove
-    the temporary file a worker killed while writing leaves in ``out`` (every file a case
+    the temporary file a worker killed while writing leaves in ``folders`` (every file a case
     writes is renamed into place whole, so nothing half-written remains) and release the pool
     without waiting for its queues. A kill is not instant: a worker in the middle of renaming
     its case's row into place finishes that rename, and if it landed after the summary was
@@ -221,8 +221,7 @@ def _stop_pool(pool: ProcessPoolExecutor, out: "Path | None" = None) -> None:
             proc.join(timeout=5.0)   # SIGKILL: milliseconds
         except (OSError, ValueError):  # closed
             pass
-    if out is not None:
-        remove_temporaries([Path(out) / "rows", *Path(out).glob("cases/case=*")], [p.pid for p in procs])
+    remove_temporaries(folders, [p.pid for p in procs])
     pool.shutdown(wait=False, cancel_futures=True)
 
 
@@ -262,6 +261,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
     threads = max(1, cores // jobs)
     failures: list[tuple[Case, str]] = []
     by_id = {c.case_id: c for c in todo}
+    unfinished = set(by_id)   # the cases whose folders a killed worker may have written in
     done = skipped
     summary_at = [float("-inf"), 0.0]  # when the summary was last rewritten, how long it took
     progress(f"{done}/{len(cases)} cases", done / max(len(cases), 1))
@@ -270,6 +270,7 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
         nonlocal done
         guard.check(done, len(cases))
         c = by_id[cid]
+        unfinished.discard(cid)
         done += 1
         sweep_status.record(out, c, err)  # failed/case=<id>.json, removed once done
         if err:
@@ -311,7 +312,8 @@ def run_cases(ls: LoadedScenario, cases: list[Case], fn: CaseFn, out: Path, jobs
                         for cid, _, err in f.result():
                             finished(cid, err)
             except BaseException:
-                _stop_pool(pool, out)
+                left = trajectory_paths(out, [by_id[cid] for cid in unfinished]).values()
+                _stop_pool(pool, [out / "rows", *(p.parent for p in left)])
                 raise
             pool.shutdown(wait=True)
         guard.check(done, len(cases))
